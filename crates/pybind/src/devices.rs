@@ -1,11 +1,13 @@
 //! The servo and motor controllers of rover-hal, opened by port path and baud like pyserial,
 //! and usable as context managers.
 //!
-//! Each device object holds its driver in a `Mutex<Option<..>>`: every call releases the GIL
-//! and then takes the lock, so two Python threads may share a device (their commands are
-//! serialised), and `close()` drops the driver (the motor drivers stop their motors when
-//! dropped). Leaving a `with` block stops the motors (motor controllers) or leaves the servos
-//! where they are (servo controllers), then closes the port.
+//! Each device object holds its driver in a `DeviceCell` (a `Mutex<Option<..>>`): every call
+//! releases the GIL and then takes the lock, so two Python threads may share a device (their
+//! commands are serialised), and `close()` drops the driver (the motor drivers stop their
+//! motors when dropped). Leaving a `with` block stops the motors (motor controllers) or leaves
+//! the servos where they are (servo controllers), then closes the port. The classes are
+//! declared by one macro, `device_class!`, so the methods a servo (or motor) controller
+//! shares are written once.
 
 use crate::errors::{Kind, config_err, guard, hal_err, new_err};
 use pyo3::prelude::*;
@@ -153,101 +155,48 @@ pub fn limits_dict<'py>(py: Python<'py>, limits: &ServoLimits) -> PyResult<Bound
     Ok(d)
 }
 
-/// A Lynxmotion SSC-32 servo controller on a serial port.
-///
-/// Every target is checked against `limits` before anything is sent. The board ignores the
-/// move time on a channel's first command, so a timed move to a channel with no known
-/// position is preceded by the `home` pose (untimed), or refused when `home` does not cover
-/// it: send a first untimed move (`duration_s=0`) or give `home`.
-#[pyclass(frozen, module = "wheelleg._native", name = "Ssc32")]
-pub struct PySsc32 {
-    inner: Mutex<Option<Ssc32<TTYPort>>>,
+/// What every device object holds: its driver behind a lock (`None` once closed), the class
+/// name and the port path. The `#[pymethods]` that `device_class!` generates call into it.
+struct DeviceCell<D> {
+    inner: Mutex<Option<D>>,
+    name: &'static str,
     port: String,
 }
 
-impl PySsc32 {
-    fn what(&self) -> String {
-        format!("Ssc32 on {}", self.port)
-    }
-}
-
-#[pymethods]
-impl PySsc32 {
-    /// Opens the SSC-32 at `port` (e.g. `"/dev/ttyUSB0"`) at `baud`. `limits`:
-    /// `{channel: (min_us, max_us)}` (None: 500-2500 us on all 32 channels; a channel missing
-    /// from a dict is disabled). `home`: the known pose, `{channel: pulse_us}`.
-    #[new]
-    #[pyo3(signature = (port, baud = 9600, limits = None, *, home = None))]
-    fn py_new(
+impl<D: Send> DeviceCell<D> {
+    /// Opens the driver with `open(port)`, the GIL released; `name` is the Python class name.
+    fn open(
         py: Python<'_>,
+        name: &'static str,
         port: String,
-        baud: u32,
-        limits: Option<&Bound<'_, PyAny>>,
-        home: Option<&Bound<'_, PyAny>>,
+        open: impl FnOnce(&str) -> rover_hal::Result<D> + Send,
     ) -> PyResult<Self> {
-        guard(|| {
-            let limits = servo_limits(py, limits, rover_hal::servo::ssc32::CHANNELS)?;
-            let home = home.map(targets).transpose()?.unwrap_or_default();
-            let config = Ssc32Config::new(limits, home);
-            let path = port.clone();
-            let dev = py
-                .detach(move || Ssc32::open(&path, baud, config))
-                .map_err(|e| hal_err(py, e))?;
-            Ok(PySsc32 {
-                inner: Mutex::new(Some(dev)),
-                port,
-            })
+        let dev = py.detach(|| open(&port)).map_err(|e| hal_err(py, e))?;
+        Ok(DeviceCell {
+            inner: Mutex::new(Some(dev)),
+            name,
+            port,
         })
     }
 
-    /// Moves all `targets` (`{channel: pulse_us}` or `[(channel, pulse_us), ...]`) together,
-    /// arriving after `duration_s` seconds (0: as fast as possible). One target outside its
-    /// limits: nothing is sent, `ConfigError` names the channel.
-    #[pyo3(signature = (targets, duration_s = 0.0))]
-    fn group_move(
+    /// `"<class> on <port>"`, as error messages name the device.
+    fn what(&self) -> String {
+        format!("{} on {}", self.name, self.port)
+    }
+
+    /// Runs `f` on the open driver with the GIL released ([`with_device`]).
+    fn with<T: Send>(
         &self,
         py: Python<'_>,
-        targets: &Bound<'_, PyAny>,
-        duration_s: f64,
-    ) -> PyResult<()> {
-        let t = self::targets(targets)?;
-        let d = duration(py, "duration_s", duration_s)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.group_move(&t, d))
+        f: impl FnOnce(&mut D) -> rover_hal::Result<T> + Send,
+    ) -> PyResult<T> {
+        with_device(py, &self.inner, &self.what(), f)
     }
 
-    /// Whether any servo is still moving.
-    fn is_moving(&self, py: Python<'_>) -> PyResult<bool> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.is_moving())
-    }
-
-    /// Current pulse widths (us) of `channels` (the board reports them in steps of 10 us).
-    fn positions(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<Vec<u16>> {
-        let c = self::channels(channels)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.positions(&c))
-    }
-
-    /// Turns the pulses of `channels` off (the servos go limp).
-    fn relax(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<()> {
-        let c = self::channels(channels)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.relax(&c))
-    }
-
-    /// Sends the home pose now (untimed).
-    fn send_home_pose(&self, py: Python<'_>) -> PyResult<()> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.send_home_pose())
-    }
-
-    /// The board's firmware version text.
-    fn version(&self, py: Python<'_>) -> PyResult<String> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.version())
-    }
-
-    /// The limits enforced, `{channel: (min_us, max_us)}`.
-    #[getter]
-    fn limits<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = lock(&self.inner);
-        match g.as_ref() {
-            Some(d) => limits_dict(py, d.limits()),
+    /// Runs `f` on the open driver, the GIL held (for building Python objects from it).
+    fn peek<T>(&self, py: Python<'_>, f: impl FnOnce(&D) -> PyResult<T>) -> PyResult<T> {
+        match lock(&self.inner).as_ref() {
+            Some(d) => f(d),
             None => Err(new_err(
                 py,
                 Kind::Device,
@@ -256,290 +205,181 @@ impl PySsc32 {
         }
     }
 
-    /// The port path.
-    #[getter]
-    fn port(&self) -> &str {
-        &self.port
-    }
-
-    /// Whether the port is closed.
-    #[getter]
+    /// Whether the driver has been closed.
     fn closed(&self) -> bool {
         lock(&self.inner).is_none()
     }
 
-    /// Closes the port (the servos keep their last pulses). Idempotent.
+    /// Drops the driver (a motor driver stops its motors), the GIL released. Idempotent.
     fn close(&self, py: Python<'_>) {
-        let dev = py.detach(|| lock(&self.inner).take());
-        drop(dev);
+        py.detach(|| {
+            // Taken under the lock, dropped after it is released.
+            let dev = lock(&self.inner).take();
+            drop(dev);
+        });
     }
 
-    fn __enter__(slf: Py<Self>) -> Py<Self> {
-        slf
-    }
-
-    /// Closes the port, leaving the servos where they are.
-    #[pyo3(signature = (_exc_type = None, _exc = None, _tb = None))]
-    fn __exit__(
-        &self,
-        py: Python<'_>,
-        _exc_type: Option<&Bound<'_, PyAny>>,
-        _exc: Option<&Bound<'_, PyAny>>,
-        _tb: Option<&Bound<'_, PyAny>>,
-    ) -> bool {
-        self.close(py);
-        false
-    }
-
-    fn __repr__(&self) -> String {
+    /// `<class>(port="...")`, with `, closed` once closed.
+    fn repr(&self) -> String {
         format!(
-            "Ssc32(port={:?}{})",
+            "{}(port={:?}{})",
+            self.name,
             self.port,
             if self.closed() { ", closed" } else { "" }
         )
     }
 }
 
-/// A Pololu Maestro servo controller on a serial port (its USB command port or TTL serial).
+/// Declares one device class: the `#[pyclass]` holding a [`DeviceCell`] of the driver, and
+/// its one `#[pymethods]` block (pyo3 allows one without its `multiple-pymethods` feature):
+/// the class's own methods given in braces, the methods of its kind, and what every device has
+/// (`port`, `closed`, `close`, the context manager, `repr`).
 ///
-/// A group move over a duration gives every channel the speed that makes them all arrive
-/// together. `protocol="compact"` (default) or `"pololu"` (addressed to `device`, needed when
-/// several devices share a line); `crc` must match the device's serial settings.
-#[pyclass(frozen, module = "wheelleg._native", name = "Maestro")]
-pub struct PyMaestro {
-    inner: Mutex<Option<Maestro<TTYPort>>>,
-    port: String,
-}
+/// - `servo`: `group_move`, `is_moving`, `positions`, `relax`, `send_home_pose`, `limits`;
+///   leaving a `with` block closes the port and leaves the servos where they are. The class
+///   writes its own `#[new]`, which builds the cell with `Self::open`.
+/// - `motor`: `set_duty`, `set_speed`, `stop`, `encoders`, `speeds`, `battery_volts`;
+///   leaving a `with` block stops the motors, then closes the port. The constructor
+///   `(port, baud, address, timeout_s = 1.0)` is generated from `new(Config, baud = default,
+///   address = default, addresses = "range in messages")`: `Config` has `address` and
+///   `serial_timeout` fields and a `Default`.
+macro_rules! device_class {
+    (
+        $(#[$doc:meta])*
+        servo $ty:ident = $name:literal ($driver:ty) { $($own:tt)* }
+    ) => {
+        device_class!(@class $(#[$doc])* $ty = $name ($driver) {
+            $($own)*
 
-impl PyMaestro {
-    fn what(&self) -> String {
-        format!("Maestro on {}", self.port)
-    }
-}
-
-#[pymethods]
-impl PyMaestro {
-    /// Opens the Maestro at `port` at `baud`. `limits`: `{channel: (min_us, max_us)}` (None:
-    /// 500-2500 us on all 24 channels); `home`: the known pose, `{channel: pulse_us}`.
-    #[new]
-    #[pyo3(signature = (
-        port, baud = 9600, device = 12, crc = false, limits = None, *, protocol = "compact",
-        home = None, multiple_targets = true
-    ))]
-    #[allow(clippy::too_many_arguments)]
-    fn py_new(
-        py: Python<'_>,
-        port: String,
-        baud: u32,
-        device: i64,
-        crc: bool,
-        limits: Option<&Bound<'_, PyAny>>,
-        protocol: &str,
-        home: Option<&Bound<'_, PyAny>>,
-        multiple_targets: bool,
-    ) -> PyResult<Self> {
-        guard(|| {
-            let device = u8::try_from(device)
-                .ok()
-                .filter(|d| *d <= 127)
-                .ok_or_else(|| {
-                    config_err(py, format!("device must be in 0..=127, got {device}"))
-                })?;
-            let framing = match protocol {
-                "compact" => Framing::COMPACT,
-                "pololu" => Framing::pololu(device),
-                other => {
-                    return Err(config_err(
-                        py,
-                        format!("protocol must be \"compact\" or \"pololu\", got {other:?}"),
-                    ));
-                }
-            };
-            let framing = if crc { framing.with_crc() } else { framing };
-            let limits = servo_limits(py, limits, rover_hal::servo::maestro::CHANNELS)?;
-            let home = home.map(targets).transpose()?.unwrap_or_default();
-            let mut config = MaestroConfig::new(limits, home);
-            config.framing = framing;
-            config.multiple_targets = multiple_targets;
-            let path = port.clone();
-            let dev = py
-                .detach(move || Maestro::open(&path, baud, config))
-                .map_err(|e| hal_err(py, e))?;
-            Ok(PyMaestro {
-                inner: Mutex::new(Some(dev)),
-                port,
-            })
-        })
-    }
-
-    /// Moves all `targets` (`{channel: pulse_us}` or `[(channel, pulse_us), ...]`) together
-    /// over `duration_s` seconds (0: as fast as possible). One target outside its limits:
-    /// nothing is sent.
-    #[pyo3(signature = (targets, duration_s = 0.0))]
-    fn group_move(
-        &self,
-        py: Python<'_>,
-        targets: &Bound<'_, PyAny>,
-        duration_s: f64,
-    ) -> PyResult<()> {
-        let t = self::targets(targets)?;
-        let d = duration(py, "duration_s", duration_s)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.group_move(&t, d))
-    }
-
-    /// Whether any servo is still moving.
-    fn is_moving(&self, py: Python<'_>) -> PyResult<bool> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.is_moving())
-    }
-
-    /// Current pulse widths (us) of `channels`.
-    fn positions(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<Vec<u16>> {
-        let c = self::channels(channels)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.positions(&c))
-    }
-
-    /// Turns the pulses of `channels` off (target 0: the servos go limp).
-    fn relax(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<()> {
-        let c = self::channels(channels)?;
-        with_device(py, &self.inner, &self.what(), |dev| dev.relax(&c))
-    }
-
-    /// The device's error register (0: no error), read and cleared.
-    fn errors(&self, py: Python<'_>) -> PyResult<u16> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.errors())
-    }
-
-    /// Sends the home pose now (untimed).
-    fn send_home_pose(&self, py: Python<'_>) -> PyResult<()> {
-        with_device(py, &self.inner, &self.what(), |dev| dev.send_home_pose())
-    }
-
-    /// The limits enforced, `{channel: (min_us, max_us)}`.
-    #[getter]
-    fn limits<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = lock(&self.inner);
-        match g.as_ref() {
-            Some(d) => limits_dict(py, d.limits()),
-            None => Err(new_err(
-                py,
-                Kind::Device,
-                format!("{} is closed", self.what()),
-            )),
-        }
-    }
-
-    /// The port path.
-    #[getter]
-    fn port(&self) -> &str {
-        &self.port
-    }
-
-    /// Whether the port is closed.
-    #[getter]
-    fn closed(&self) -> bool {
-        lock(&self.inner).is_none()
-    }
-
-    /// Closes the port (the servos keep their last targets). Idempotent.
-    fn close(&self, py: Python<'_>) {
-        let dev = py.detach(|| lock(&self.inner).take());
-        drop(dev);
-    }
-
-    fn __enter__(slf: Py<Self>) -> Py<Self> {
-        slf
-    }
-
-    /// Closes the port, leaving the servos where they are.
-    #[pyo3(signature = (_exc_type = None, _exc = None, _tb = None))]
-    fn __exit__(
-        &self,
-        py: Python<'_>,
-        _exc_type: Option<&Bound<'_, PyAny>>,
-        _exc: Option<&Bound<'_, PyAny>>,
-        _tb: Option<&Bound<'_, PyAny>>,
-    ) -> bool {
-        self.close(py);
-        false
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "Maestro(port={:?}{})",
-            self.port,
-            if self.closed() { ", closed" } else { "" }
-        )
-    }
-}
-
-/// The motor-controller methods shared by `RoboClaw` and `Sabertooth`.
-macro_rules! motor_methods {
-    ($ty:ident, $name:literal, { $($extra:tt)* }) => {
-        impl $ty {
-            fn what(&self) -> String {
-                format!("{} on {}", $name, self.port)
+            /// Moves all `targets` (`{channel: pulse_us}` or `[(channel, pulse_us), ...]`)
+            /// together, arriving after `duration_s` seconds (0: as fast as possible). One
+            /// target outside its limits: nothing is sent, `ConfigError` names the channel.
+            #[pyo3(signature = (targets, duration_s = 0.0))]
+            fn group_move(
+                &self,
+                py: Python<'_>,
+                targets: &Bound<'_, PyAny>,
+                duration_s: f64,
+            ) -> PyResult<()> {
+                let t = self::targets(targets)?;
+                let d = duration(py, "duration_s", duration_s)?;
+                self.dev.with(py, |dev| dev.group_move(&t, d))
             }
-        }
 
-        #[pymethods]
-        impl $ty {
-            $($extra)*
+            /// Whether any servo is still moving.
+            fn is_moving(&self, py: Python<'_>) -> PyResult<bool> {
+                self.dev.with(py, |dev| dev.is_moving())
+            }
+
+            /// Current pulse widths (us) of `channels`.
+            fn positions(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<Vec<u16>> {
+                let c = self::channels(channels)?;
+                self.dev.with(py, |dev| dev.positions(&c))
+            }
+
+            /// Turns the pulses of `channels` off (the servos go limp).
+            fn relax(&self, py: Python<'_>, channels: &Bound<'_, PyAny>) -> PyResult<()> {
+                let c = self::channels(channels)?;
+                self.dev.with(py, |dev| dev.relax(&c))
+            }
+
+            /// Sends the home pose now (untimed).
+            fn send_home_pose(&self, py: Python<'_>) -> PyResult<()> {
+                self.dev.with(py, |dev| dev.send_home_pose())
+            }
+
+            /// The limits enforced, `{channel: (min_us, max_us)}`.
+            #[getter]
+            fn limits<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                self.dev.peek(py, |dev| limits_dict(py, dev.limits()))
+            }
+
+            /// Closes the port (the servos keep their last pulses). Idempotent.
+            fn close(&self, py: Python<'_>) {
+                self.dev.close(py);
+            }
+
+            /// Closes the port, leaving the servos where they are.
+            #[pyo3(signature = (_exc_type = None, _exc = None, _tb = None))]
+            fn __exit__(
+                &self,
+                py: Python<'_>,
+                _exc_type: Option<&Bound<'_, PyAny>>,
+                _exc: Option<&Bound<'_, PyAny>>,
+                _tb: Option<&Bound<'_, PyAny>>,
+            ) -> bool {
+                self.close(py);
+                false
+            }
+        });
+    };
+    (
+        $(#[$doc:meta])*
+        motor $ty:ident = $name:literal ($driver:ty)
+        $(#[$new_doc:meta])*
+        new($config:ident, baud = $baud:tt, address = $address:tt, addresses = $range:literal)
+        { $($own:tt)* }
+    ) => {
+        device_class!(@class $(#[$doc])* $ty = $name ($driver) {
+            $($own)*
+
+            $(#[$new_doc])*
+            #[new]
+            #[pyo3(signature = (port, baud = $baud, address = $address, timeout_s = 1.0))]
+            fn py_new(
+                py: Python<'_>,
+                port: String,
+                baud: u32,
+                address: i64,
+                timeout_s: f64,
+            ) -> PyResult<Self> {
+                guard(|| {
+                    let address = u8::try_from(address).map_err(|_| {
+                        config_err(py, format!("address must be in {}, got {address}", $range))
+                    })?;
+                    let config = $config {
+                        address,
+                        serial_timeout: duration(py, "timeout_s", timeout_s)?,
+                        ..$config::default()
+                    };
+                    Self::open(py, port, move |path| <$driver>::open(path, baud, config))
+                })
+            }
 
             /// Signed duty of each side in [-1, 1] (anything else, or NaN, is refused).
             fn set_duty(&self, py: Python<'_>, left: f32, right: f32) -> PyResult<()> {
-                with_device(py, &self.inner, &self.what(), |d| d.set_duty(left, right))
+                self.dev.with(py, |d| d.set_duty(left, right))
             }
 
             /// Signed speed of each side in encoder counts per second.
             fn set_speed(&self, py: Python<'_>, left: i32, right: i32) -> PyResult<()> {
-                with_device(py, &self.inner, &self.what(), |d| d.set_speed(left, right))
+                self.dev.with(py, |d| d.set_speed(left, right))
             }
 
             /// Stops both motors.
             fn stop(&self, py: Python<'_>) -> PyResult<()> {
-                with_device(py, &self.inner, &self.what(), |d| d.stop())
+                self.dev.with(py, |d| d.stop())
             }
 
             /// Encoder counts `(left, right)`.
             fn encoders(&self, py: Python<'_>) -> PyResult<(i64, i64)> {
-                with_device(py, &self.inner, &self.what(), |d| {
-                    d.encoders().map(|e| (e.left, e.right))
-                })
+                self.dev.with(py, |d| d.encoders().map(|e| (e.left, e.right)))
             }
 
             /// Measured speeds `(left, right)` in counts per second.
             fn speeds(&self, py: Python<'_>) -> PyResult<(i32, i32)> {
-                with_device(py, &self.inner, &self.what(), |d| {
-                    d.speeds().map(|s| (s.left, s.right))
-                })
+                self.dev.with(py, |d| d.speeds().map(|s| (s.left, s.right)))
             }
 
             /// Main battery voltage in volts.
             fn battery_volts(&self, py: Python<'_>) -> PyResult<f32> {
-                with_device(py, &self.inner, &self.what(), |d| d.battery_volts())
+                self.dev.with(py, |d| d.battery_volts())
             }
 
             /// Stops the motors (best effort) and closes the port. Idempotent.
             fn close(&self, py: Python<'_>) {
                 // Dropping the driver stops the motors.
-                let dev = py.detach(|| lock(&self.inner).take());
-                py.detach(move || drop(dev));
-            }
-
-            /// The port path.
-            #[getter]
-            fn port(&self) -> &str {
-                &self.port
-            }
-
-            /// Whether the port is closed.
-            #[getter]
-            fn closed(&self) -> bool {
-                lock(&self.inner).is_none()
-            }
-
-            fn __enter__(slf: Py<Self>) -> Py<Self> {
-                slf
+                self.dev.close(py);
             }
 
             /// Stops the motors and closes the port. A failing stop is raised unless an
@@ -559,106 +399,179 @@ macro_rules! motor_methods {
                     _ => Ok(false),
                 }
             }
+        });
+    };
+    (
+        @class $(#[$doc:meta])* $ty:ident = $name:literal ($driver:ty) { $($methods:tt)* }
+    ) => {
+        $(#[$doc])*
+        #[pyclass(frozen, module = "wheelleg._native", name = $name)]
+        pub struct $ty {
+            dev: DeviceCell<$driver>,
+        }
+
+        impl $ty {
+            /// Opens the driver with `open(port)`, the GIL released.
+            fn open(
+                py: Python<'_>,
+                port: String,
+                open: impl FnOnce(&str) -> rover_hal::Result<$driver> + Send,
+            ) -> PyResult<Self> {
+                Ok($ty {
+                    dev: DeviceCell::open(py, $name, port, open)?,
+                })
+            }
+        }
+
+        #[pymethods]
+        impl $ty {
+            $($methods)*
+
+            /// The port path.
+            #[getter]
+            fn port(&self) -> &str {
+                &self.dev.port
+            }
+
+            /// Whether the port is closed.
+            #[getter]
+            fn closed(&self) -> bool {
+                self.dev.closed()
+            }
+
+            fn __enter__(slf: Py<Self>) -> Py<Self> {
+                slf
+            }
 
             fn __repr__(&self) -> String {
-                format!(
-                    "{}(port={:?}{})",
-                    $name,
-                    self.port,
-                    if self.closed() { ", closed" } else { "" }
-                )
+                self.dev.repr()
             }
         }
     };
 }
 
-/// A Basicmicro RoboClaw motor controller (packet serial) on a serial port. Writes are
-/// acknowledged, reads CRC-checked; the device's own serial timeout (`timeout_s`) stops the
-/// motors if the host goes quiet.
-#[pyclass(frozen, module = "wheelleg._native", name = "RoboClaw")]
-pub struct PyRoboClaw {
-    inner: Mutex<Option<RoboClaw<TTYPort>>>,
-    port: String,
-}
-
-motor_methods!(PyRoboClaw, "RoboClaw", {
-    /// Opens the RoboClaw at `port` at `baud`, address 0x80-0x87, and arms its serial
-    /// timeout of `timeout_s` seconds (0 disables it: not recommended).
-    #[new]
-    #[pyo3(signature = (port, baud = 38400, address = 0x80, timeout_s = 1.0))]
-    fn py_new(
-        py: Python<'_>,
-        port: String,
-        baud: u32,
-        address: i64,
-        timeout_s: f64,
-    ) -> PyResult<Self> {
-        guard(|| {
-            let address = u8::try_from(address).map_err(|_| {
-                config_err(py, format!("address must be in 0x80..=0x87, got {address}"))
-            })?;
-            let config = RoboClawConfig {
-                address,
-                serial_timeout: duration(py, "timeout_s", timeout_s)?,
-                ..RoboClawConfig::default()
-            };
-            let path = port.clone();
-            let dev = py
-                .detach(move || RoboClaw::open(&path, baud, config))
-                .map_err(|e| hal_err(py, e))?;
-            Ok(PyRoboClaw {
-                inner: Mutex::new(Some(dev)),
-                port,
+device_class! {
+    /// A Lynxmotion SSC-32 servo controller on a serial port.
+    ///
+    /// Every target is checked against `limits` before anything is sent. The board ignores the
+    /// move time on a channel's first command, so a timed move to a channel with no known
+    /// position is preceded by the `home` pose (untimed), or refused when `home` does not cover
+    /// it: send a first untimed move (`duration_s=0`) or give `home`. The board reports
+    /// `positions` in steps of 10 us.
+    servo PySsc32 = "Ssc32" (Ssc32<TTYPort>) {
+        /// Opens the SSC-32 at `port` (e.g. `"/dev/ttyUSB0"`) at `baud`. `limits`:
+        /// `{channel: (min_us, max_us)}` (None: 500-2500 us on all 32 channels; a channel
+        /// missing from a dict is disabled). `home`: the known pose, `{channel: pulse_us}`.
+        #[new]
+        #[pyo3(signature = (port, baud = 9600, limits = None, *, home = None))]
+        fn py_new(
+            py: Python<'_>,
+            port: String,
+            baud: u32,
+            limits: Option<&Bound<'_, PyAny>>,
+            home: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Self> {
+            guard(|| {
+                let limits = servo_limits(py, limits, rover_hal::servo::ssc32::CHANNELS)?;
+                let home = home.map(targets).transpose()?.unwrap_or_default();
+                let config = Ssc32Config::new(limits, home);
+                Self::open(py, port, move |path| Ssc32::open(path, baud, config))
             })
-        })
-    }
+        }
 
-    /// The firmware version text.
-    fn firmware_version(&self, py: Python<'_>) -> PyResult<String> {
-        with_device(py, &self.inner, &self.what(), |d| d.firmware_version())
+        /// The board's firmware version text.
+        fn version(&self, py: Python<'_>) -> PyResult<String> {
+            self.dev.with(py, |dev| dev.version())
+        }
     }
-});
-
-/// A Dimension Engineering Sabertooth motor driver (packetized serial) on a serial port.
-/// Receive-only: `set_speed`, `encoders`, `speeds` and `battery_volts` raise `DeviceError`.
-#[pyclass(frozen, module = "wheelleg._native", name = "Sabertooth")]
-pub struct PySabertooth {
-    inner: Mutex<Option<Sabertooth<TTYPort>>>,
-    port: String,
 }
 
-motor_methods!(PySabertooth, "Sabertooth", {
+device_class! {
+    /// A Pololu Maestro servo controller on a serial port (its USB command port or TTL serial).
+    ///
+    /// A group move over a duration gives every channel the speed that makes them all arrive
+    /// together. `protocol="compact"` (default) or `"pololu"` (addressed to `device`, needed
+    /// when several devices share a line); `crc` must match the device's serial settings.
+    servo PyMaestro = "Maestro" (Maestro<TTYPort>) {
+        /// Opens the Maestro at `port` at `baud`. `limits`: `{channel: (min_us, max_us)}`
+        /// (None: 500-2500 us on all 24 channels); `home`: the known pose,
+        /// `{channel: pulse_us}`.
+        #[new]
+        #[pyo3(signature = (
+            port, baud = 9600, device = 12, crc = false, limits = None, *, protocol = "compact",
+            home = None, multiple_targets = true
+        ))]
+        #[allow(clippy::too_many_arguments)]
+        fn py_new(
+            py: Python<'_>,
+            port: String,
+            baud: u32,
+            device: i64,
+            crc: bool,
+            limits: Option<&Bound<'_, PyAny>>,
+            protocol: &str,
+            home: Option<&Bound<'_, PyAny>>,
+            multiple_targets: bool,
+        ) -> PyResult<Self> {
+            guard(|| {
+                let device = u8::try_from(device)
+                    .ok()
+                    .filter(|d| *d <= 127)
+                    .ok_or_else(|| {
+                        config_err(py, format!("device must be in 0..=127, got {device}"))
+                    })?;
+                let framing = match protocol {
+                    "compact" => Framing::COMPACT,
+                    "pololu" => Framing::pololu(device),
+                    other => {
+                        return Err(config_err(
+                            py,
+                            format!("protocol must be \"compact\" or \"pololu\", got {other:?}"),
+                        ));
+                    }
+                };
+                let framing = if crc { framing.with_crc() } else { framing };
+                let limits = servo_limits(py, limits, rover_hal::servo::maestro::CHANNELS)?;
+                let home = home.map(targets).transpose()?.unwrap_or_default();
+                let mut config = MaestroConfig::new(limits, home);
+                config.framing = framing;
+                config.multiple_targets = multiple_targets;
+                Self::open(py, port, move |path| Maestro::open(path, baud, config))
+            })
+        }
+
+        /// The device's error register (0: no error), read and cleared.
+        fn errors(&self, py: Python<'_>) -> PyResult<u16> {
+            self.dev.with(py, |dev| dev.errors())
+        }
+    }
+}
+
+device_class! {
+    /// A Basicmicro RoboClaw motor controller (packet serial) on a serial port. Writes are
+    /// acknowledged, reads CRC-checked; the device's own serial timeout (`timeout_s`) stops the
+    /// motors if the host goes quiet.
+    motor PyRoboClaw = "RoboClaw" (RoboClaw<TTYPort>)
+    /// Opens the RoboClaw at `port` at `baud`, address 0x80-0x87, and arms its serial timeout
+    /// of `timeout_s` seconds (0 disables it: not recommended).
+    new(RoboClawConfig, baud = 38400, address = 0x80, addresses = "0x80..=0x87")
+    {
+        /// The firmware version text.
+        fn firmware_version(&self, py: Python<'_>) -> PyResult<String> {
+            self.dev.with(py, |d| d.firmware_version())
+        }
+    }
+}
+
+device_class! {
+    /// A Dimension Engineering Sabertooth motor driver (packetized serial) on a serial port.
+    /// Receive-only: `set_speed`, `encoders`, `speeds` and `battery_volts` raise `DeviceError`.
+    motor PySabertooth = "Sabertooth" (Sabertooth<TTYPort>)
     /// Opens the Sabertooth at `port` at `baud`, address 128-135, sends the autobaud byte and
     /// arms its serial timeout of `timeout_s` seconds (0 disables it).
-    #[new]
-    #[pyo3(signature = (port, baud = 9600, address = 128, timeout_s = 1.0))]
-    fn py_new(
-        py: Python<'_>,
-        port: String,
-        baud: u32,
-        address: i64,
-        timeout_s: f64,
-    ) -> PyResult<Self> {
-        guard(|| {
-            let address = u8::try_from(address).map_err(|_| {
-                config_err(py, format!("address must be in 128..=135, got {address}"))
-            })?;
-            let config = SabertoothConfig {
-                address,
-                serial_timeout: duration(py, "timeout_s", timeout_s)?,
-                ..SabertoothConfig::default()
-            };
-            let path = port.clone();
-            let dev = py
-                .detach(move || Sabertooth::open(&path, baud, config))
-                .map_err(|e| hal_err(py, e))?;
-            Ok(PySabertooth {
-                inner: Mutex::new(Some(dev)),
-                port,
-            })
-        })
-    }
-});
+    new(SabertoothConfig, baud = 9600, address = 128, addresses = "128..=135")
+    {}
+}
 
 /// Adds this module's classes (and the `emulator` submodule) to `m`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -3,7 +3,7 @@
 //! until the port takes it.
 //!
 //! [`Watchdog`] wraps any [`MotorController`] and is one itself: every motion command is
-//! timestamped on the watchdog's [`Clock`], and [`Watchdog::poll`] (called from the control loop,
+//! timestamped on the watchdog's [`Clock`](crate::emulator::Clock), and [`Watchdog::poll`] (called from the control loop,
 //! or by [`spawn_watchdog`] in a thread of its own) stops the motors once the timeout has passed.
 //! Time comes from the clock the caller supplies (a [`WallClock`] on a rover, a
 //! [`ManualClock`](crate::emulator::ManualClock) in tests and the twin).

@@ -121,6 +121,47 @@ fn roboclaw_command_layouts_match_the_manual() {
     assert_eq!(&b[2..10], &[1, 2, 3, 4, 0xFF, 0xFF, 0xFF, 0xFF]);
 }
 
+/// Commands 41 and 42 as the Basicmicro RoboClaw Series User Manual (packet serial) lays them
+/// out: `[Address, 41|42, Speed(4 bytes), Distance(4 bytes), Buffer, CRC(2 bytes)]`, answered
+/// with `0xFF`. Speed is signed, distance unsigned, both big-endian; Buffer 0 queues the
+/// command behind the running one, 1 stops it, clears the buffer and runs this one. The CRCs
+/// were computed outside this crate (CRC-16/XMODEM).
+#[test]
+fn roboclaw_buffered_speed_and_distance_match_the_manual_layout() {
+    let m1 = Command::SpeedDistanceM1 {
+        speed: 1000,
+        distance: 5000,
+        immediate: true,
+    };
+    let m1_bytes = [
+        0x80, 0x29, 0x00, 0x00, 0x03, 0xE8, 0x00, 0x00, 0x13, 0x88, 0x01, 0x53, 0x72,
+    ];
+    assert_eq!(m1.encode(0x80).unwrap(), m1_bytes);
+    let m2 = Command::SpeedDistanceM2 {
+        speed: -1000,
+        distance: 5000,
+        immediate: false,
+    };
+    let m2_bytes = [
+        0x80, 0x2A, 0xFF, 0xFF, 0xFC, 0x18, 0x00, 0x00, 0x13, 0x88, 0x00, 0xDE, 0x23,
+    ];
+    assert_eq!(m2.encode(0x80).unwrap(), m2_bytes);
+    // The device side reads the same fields back, and acknowledges a write with 0xFF.
+    for (cmd, bytes) in [(m1, &m1_bytes), (m2, &m2_bytes)] {
+        assert_eq!(
+            decode_packet(bytes),
+            Decoded::Packet {
+                address: 0x80,
+                command: cmd,
+                len: 13
+            }
+        );
+        assert!(!cmd.is_read());
+        assert_eq!(cmd.reply_data_len(), None);
+        assert_eq!(parse_ack(&[ACK]), Ok(()));
+    }
+}
+
 #[test]
 fn roboclaw_address_is_validated() {
     for bad in [0x00, 0x7F, 0x88, 0xFF] {

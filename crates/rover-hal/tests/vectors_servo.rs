@@ -3,10 +3,13 @@
 
 use proptest::prelude::*;
 use rover_hal::Error;
+use rover_hal::emulator::maestro::{MaestroModel, MaestroModelConfig};
+use rover_hal::emulator::{DeviceModel, ModelContext};
 use rover_hal::servo::maestro::{
     self, Decoded, Framing, MaestroCommand, crc7, quarters_to_us, us_to_quarters,
 };
 use rover_hal::servo::ssc32::{self, Ssc32Command, Ssc32Target};
+use std::time::Duration;
 
 // ---------------------------------------------------------------- Maestro
 
@@ -79,6 +82,80 @@ fn maestro_crc_is_appended_over_the_whole_packet() {
     // The CRC makes the whole packet's CRC zero, the usual check.
     assert_eq!(crc7(&b), 0);
     assert_eq!(crc7(&p), 0);
+}
+
+/// Pololu's own CRC examples: the Maestro user's guide (section 5.d) turns `0x83, 0x01` into
+/// `0x83, 0x01, 0x17`; Pololu support (forum.pololu.com, "CRC-7 usage on Maestro and Python
+/// 2.x") confirms that in the Pololu protocol the CRC covers the whole packet, `0xAA` and the
+/// device number included: get position of channel 0 on device 1 is `AA 01 10 00 6B`.
+#[test]
+fn maestro_crc_matches_pololus_examples() {
+    assert_eq!(crc7(&[0xAA, 0x01, 0x10, 0x00]), 0x6B);
+    let get = MaestroCommand::GetPosition { channel: 0 };
+    assert_eq!(
+        get.to_bytes(Framing::pololu(1).with_crc()).unwrap(),
+        [0xAA, 0x01, 0x10, 0x00, 0x6B]
+    );
+    assert_eq!(
+        MaestroCommand::decode(&[0xAA, 0x01, 0x10, 0x00, 0x6B], true, 1),
+        Decoded::Command {
+            command: get.clone(),
+            device: Some(1),
+            len: 5
+        }
+    );
+    // A CRC over the command alone (without 0xAA and the device) is refused, as the device
+    // refuses it.
+    let command_only = crc7(&[0x10, 0x00]);
+    assert_ne!(command_only, 0x6B);
+    assert_eq!(
+        MaestroCommand::decode(&[0xAA, 0x01, 0x10, 0x00, command_only], true, 1),
+        Decoded::BadCrc { len: 5 }
+    );
+}
+
+/// "The Maestro does not append a CRC byte to the data it transmits in response to serial
+/// commands" (Maestro user's guide, section 5.d): with CRC on, a reply is the bare data.
+#[test]
+fn maestro_replies_carry_no_crc_in_crc_mode() {
+    let mut model = MaestroModel::new(MaestroModelConfig {
+        crc: true,
+        ..MaestroModelConfig::default()
+    });
+    let ctx = ModelContext {
+        now: Duration::ZERO,
+        gap: None,
+    };
+    let mut replies = Vec::new();
+    let set = MaestroCommand::SetTarget {
+        channel: 0,
+        target: 6000,
+    };
+    model.on_bytes(
+        &set.to_bytes(Framing::COMPACT.with_crc()).unwrap(),
+        &ctx,
+        &mut replies,
+    );
+    assert!(replies.is_empty(), "a set target has no reply");
+    let get = MaestroCommand::GetPosition { channel: 0 };
+    model.on_bytes(
+        &get.to_bytes(Framing::pololu(12).with_crc()).unwrap(),
+        &ctx,
+        &mut replies,
+    );
+    // 6000 quarter-us = 0x1770, little-endian, and nothing after it.
+    assert_eq!(replies, vec![vec![0x70, 0x17]]);
+    assert_eq!(get.reply_len(), 2);
+    assert_eq!(maestro::decode_u16_le(&replies[0]).unwrap(), 6000);
+    replies.clear();
+    model.on_bytes(
+        &MaestroCommand::GetErrors
+            .to_bytes(Framing::COMPACT.with_crc())
+            .unwrap(),
+        &ctx,
+        &mut replies,
+    );
+    assert_eq!(replies, vec![vec![0x00, 0x00]], "no error, and no CRC");
 }
 
 #[test]

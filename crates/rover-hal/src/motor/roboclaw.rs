@@ -156,21 +156,26 @@ pub enum Command {
         m2: i32,
     },
     /// 41: buffered drive of M1 at `speed` for `distance` counts. Not idempotent: never retried.
+    ///
+    /// On the wire (RoboClaw user manual): `address, 41, speed (i32), distance (u32), buffer
+    /// (0 or 1), CRC`, answered with [`ACK`].
     SpeedDistanceM1 {
         /// Signed speed, counts per second.
         speed: i32,
-        /// Distance, counts.
+        /// Distance, counts (unsigned: the sign of `speed` gives the direction).
         distance: u32,
-        /// `false`: queue after the running command; `true`: replace it at once.
+        /// `false` (buffer 0): queue after the running command; `true` (buffer 1): stop the
+        /// running command, drop the queued ones and run this one at once.
         immediate: bool,
     },
-    /// 42: buffered drive of M2. Not idempotent: never retried.
+    /// 42: buffered drive of M2, laid out as 41. Not idempotent: never retried.
     SpeedDistanceM2 {
         /// Signed speed, counts per second.
         speed: i32,
-        /// Distance, counts.
+        /// Distance, counts (unsigned: the sign of `speed` gives the direction).
         distance: u32,
-        /// `false`: queue after the running command; `true`: replace it at once.
+        /// `false` (buffer 0): queue after the running command; `true` (buffer 1): stop the
+        /// running command, drop the queued ones and run this one at once.
         immediate: bool,
     },
     /// 14: serial timeout in 100 ms units (0 disables): motors stop when no packet arrives.

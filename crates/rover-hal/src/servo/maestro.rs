@@ -17,7 +17,9 @@
 //!
 //! The Pololu protocol frames the same command as `AA <device> <command & 0x7F> data...`
 //! (default device 12). When the device's CRC option is enabled, every command packet ends with
-//! a CRC-7 byte ([`crc7`]) over the whole packet; replies carry no CRC.
+//! a CRC-7 byte ([`crc7`]) over the whole packet (`AA` and the device number included); replies
+//! carry no CRC (Maestro user's guide, section 5.d: "The Maestro does not append a CRC byte to
+//! the data it transmits in response to serial commands").
 //!
 //! ```
 //! use rover_hal::servo::maestro::{Framing, MaestroCommand, crc7};
