@@ -1,7 +1,8 @@
 //! Shared inputs of the wheelleg benches: the frame sizes and seeded synthetic terrain frames.
 //!
 //! Benches live in `benches/`: `stages` measures each terrain-core kernel (and `read`, one
-//! read of the frame, the floor any pipeline pays), `pipeline` the whole
+//! read of the frame at the fastest this CPU can: [`read_sum`], the floor any pipeline pays),
+//! `pipeline` the whole
 //! [`terrain_core::pipeline::Pipeline::process`] (also with a label image, and forced onto
 //! the scalar path). Ids are `{stage}/{w}x{h}` with
 //! `Throughput::Elements(w * h)`. Run them quickly with
@@ -78,4 +79,63 @@ pub fn checkerboard(w: usize, h: usize) -> GrayImage {
         })
         .collect();
     GrayImage::from_vec(w, h, data).expect("a nonzero size")
+}
+
+/// The sum of the bytes of `data`, the fastest way this CPU can: with AVX2, one `vpsadbw` per
+/// 32 bytes into two accumulators (64 bytes per iteration), else a plain loop of 32-bit partial
+/// sums that LLVM vectorises for the baseline target. One read of a frame: the floor under any
+/// per-pixel pipeline (`read/{w}x{h}`).
+pub fn read_sum(data: &[u8]) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was just detected.
+        return unsafe { read_sum_avx2(data) };
+    }
+    read_sum_u32(data)
+}
+
+/// The plain sum of the bytes of `data` in 32-bit partial sums (the `read_u32` bench: what
+/// `read` measured before it used [`read_sum`]).
+pub fn read_sum_u32(data: &[u8]) -> u64 {
+    data.chunks(1 << 16)
+        .map(|c| c.iter().map(|&p| p as u32).sum::<u32>() as u64)
+        .sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn read_sum_avx2(data: &[u8]) -> u64 {
+    use std::arch::x86_64::*;
+    let zero = _mm256_setzero_si256();
+    let (mut a, mut b) = (zero, zero);
+    let chunks = data.chunks_exact(64);
+    let tail = chunks.remainder();
+    for c in chunks {
+        // SAFETY: `c` is 64 readable bytes.
+        let (v0, v1) = unsafe {
+            (
+                _mm256_loadu_si256(c.as_ptr().cast()),
+                _mm256_loadu_si256(c.as_ptr().add(32).cast()),
+            )
+        };
+        a = _mm256_add_epi64(a, _mm256_sad_epu8(v0, zero));
+        b = _mm256_add_epi64(b, _mm256_sad_epu8(v1, zero));
+    }
+    let mut lanes = [0u64; 4];
+    // SAFETY: `lanes` is 32 writable bytes.
+    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), _mm256_add_epi64(a, b)) };
+    lanes.iter().sum::<u64>() + read_sum_u32(tail)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn read_sums_agree() {
+        for n in [0usize, 1, 31, 63, 64, 65, 1000, 70_000] {
+            let data: Vec<u8> = (0..n).map(|i| (i * 7 + i / 3) as u8).collect();
+            let want: u64 = data.iter().map(|&p| p as u64).sum();
+            assert_eq!(super::read_sum(&data), want, "{n}");
+            assert_eq!(super::read_sum_u32(&data), want, "{n}");
+        }
+    }
 }

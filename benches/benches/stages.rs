@@ -9,7 +9,9 @@ use terrain_core::ground::{GroundParams, GroundSignature, ground_signature};
 use terrain_core::horizon::{HorizonParams, find_horizon};
 use terrain_core::landmarks::{LandmarkParams, landmark_mask};
 use terrain_core::regions::{RegionParams, RegionScratch, connected_components, grow_regions};
-use wheelleg_benches::{SIZES, checkerboard, colour_frame, noise_mask, size_id, terrain_frame};
+use wheelleg_benches::{
+    SIZES, checkerboard, colour_frame, noise_mask, read_sum, read_sum_u32, size_id, terrain_frame,
+};
 
 fn bench_convert(c: &mut Criterion) {
     for (stage, format) in [
@@ -71,29 +73,30 @@ fn group(
     group.finish();
 }
 
-/// `read/{w}x{h}`: one read of the frame (the sum of its bytes), over the same 8 rotating
-/// frames as the pipeline bench: the floor under any per-pixel pipeline.
+/// `read/{w}x{h}`: one read of the frame (the sum of its bytes, [`read_sum`]: `vpsadbw` with
+/// AVX2), over the same 8 rotating frames as the pipeline bench, top row first: the floor
+/// under any per-pixel pipeline. `read_u32/{w}x{h}` is the plain 32-bit sum it replaced.
 fn bench_read(c: &mut Criterion) {
-    let mut group = c.benchmark_group("read");
-    for (w, h) in SIZES {
-        let frames: Vec<_> = (0..8)
-            .map(|i| terrain_frame(w, h, 0.02 * i as f64, i))
-            .collect();
-        let mut i = 0;
-        group.throughput(Throughput::Elements((w * h) as u64));
-        group.bench_function(size_id(w, h), |b| {
-            b.iter(|| {
-                i = (i + 1) % frames.len();
-                let sum: u64 = black_box(&frames[i])
-                    .as_raw()
-                    .chunks(1 << 16)
-                    .map(|c| c.iter().map(|&p| p as u32).sum::<u32>() as u64)
-                    .sum();
-                black_box(sum)
-            })
-        });
+    for (stage, read) in [
+        ("read", read_sum as fn(&[u8]) -> u64),
+        ("read_u32", read_sum_u32),
+    ] {
+        let mut group = c.benchmark_group(stage);
+        for (w, h) in SIZES {
+            let frames: Vec<_> = (0..8)
+                .map(|i| terrain_frame(w, h, 0.02 * i as f64, i))
+                .collect();
+            let mut i = 0;
+            group.throughput(Throughput::Elements((w * h) as u64));
+            group.bench_function(size_id(w, h), |b| {
+                b.iter(|| {
+                    i = (i + 1) % frames.len();
+                    black_box(read(black_box(&frames[i]).as_raw()))
+                })
+            });
+        }
+        group.finish();
     }
-    group.finish();
 }
 
 fn bench_stages(c: &mut Criterion) {

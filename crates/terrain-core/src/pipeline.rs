@@ -5,7 +5,7 @@
 //! signature it makes one bottom-up pass that stops at the horizon, counting the horizon
 //! criterion and finding the landmark runs from one read of each row (SIMD bitmasks with
 //! runtime CPU dispatch, [`crate::simd`]), then labels the runs by union-find with statistics
-//! per run. The landmark mask is never written during a frame: [`Pipeline::landmark_mask`]
+//! per provisional label. The landmark mask is never written during a frame: [`Pipeline::landmark_mask`]
 //! paints it from the runs the first time it is asked for. The results equal the kernels'
 //! exactly (the tests check it on every dispatch level).
 

@@ -205,8 +205,7 @@ impl Acc {
 pub struct RegionScratch {
     pub(crate) runs: Vec<Run>,
     pub(crate) rows: Vec<RowRuns>,
-    /// Runs and rows as a bottom-up scan finds them, before they are put in raster order.
-    pub(crate) runs_up: Vec<Run>,
+    /// Rows as a bottom-up scan finds them, before they are put in raster order.
     pub(crate) rows_up: Vec<RowRuns>,
     pub(crate) words: Vec<u64>,
     /// The bitmask of the row above (connected components).
@@ -730,55 +729,107 @@ pub(crate) fn runs_from_bits(
     y: u32,
     runs: &mut Vec<Run>,
 ) {
-    let mut in_run = false;
+    #[cfg(target_arch = "x86_64")]
+    if kernels.level() == Dispatch::Avx2 {
+        // SAFETY: the level was checked to be supported by this CPU when it was resolved.
+        unsafe { runs_from_bits_avx2(words, intensity, y, runs) };
+        return;
+    }
+    runs_from_bits_with(words, intensity, y, runs, |x0, x1| {
+        kernels.run_sum(intensity, x0, x1)
+    });
+}
+
+/// [`runs_from_bits`] compiled for AVX2, with its run sums inline.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt,bmi1")]
+unsafe fn runs_from_bits_avx2(words: &[u64], intensity: &[u8], y: u32, runs: &mut Vec<Run>) {
+    runs_from_bits_with(words, intensity, y, runs, |x0, x1| {
+        if intensity.len() >= 32 && x0 < x1 && x1 <= intensity.len() {
+            // SAFETY: AVX2 is enabled here, `x0 < x1 <= intensity.len()` and the row is at
+            // least 32 pixels long.
+            unsafe { crate::simd::run_sum_avx2(intensity, x0, x1) }
+        } else {
+            intensity
+                .get(x0..x1)
+                .map_or(0, |px| px.iter().map(|&p| p as u64).sum())
+        }
+    });
+}
+
+/// [`runs_from_bits`] with `sum(x0, x1)` for the sum of `intensity[x0..x1]`.
+#[inline(always)]
+fn runs_from_bits_with(
+    words: &[u64],
+    intensity: &[u8],
+    y: u32,
+    runs: &mut Vec<Run>,
+    sum: impl Fn(usize, usize) -> u64,
+) {
+    let mut push = |x0: usize, x1: usize| {
+        runs.push(Run {
+            x0: x0 as u32,
+            x1: x1 as u32,
+            y,
+            sum: match intensity.get(x0..x1) {
+                Some([p]) => *p as u64,
+                Some(_) => sum(x0, x1),
+                None => 0,
+            },
+        })
+    };
+    // All ones while inside a run (the pixel before word `k` is set), else 0.
+    let mut inside = 0u64;
     let mut start = 0usize;
-    for (k, &m) in words.iter().enumerate() {
+    let mut k = 0;
+    let n = words.len();
+    loop {
+        // Words equal to `inside` hold no run boundary: skip them, four at a time first.
+        while let Some(q) = words.get(k..k + 4) {
+            if (q[0] ^ inside) | (q[1] ^ inside) | (q[2] ^ inside) | (q[3] ^ inside) != 0 {
+                break;
+            }
+            k += 4;
+        }
+        while k < n && words[k] == inside {
+            k += 1;
+        }
+        let Some(&m) = words.get(k) else {
+            break;
+        };
         // Bit i of `t` is set where pixel i differs from pixel i - 1: a run starts or ends.
-        let mut t = m ^ ((m << 1) | in_run as u64);
+        let mut t = m ^ ((m << 1) | (inside & 1));
         while t != 0 {
             let x = k * 64 + t.trailing_zeros() as usize;
-            if in_run {
-                runs.push(run(kernels, intensity, start, x, y));
+            if inside != 0 {
+                push(start, x);
             } else {
                 start = x;
             }
-            in_run = !in_run;
+            inside = !inside;
             t &= t - 1;
         }
+        k += 1;
     }
-    if in_run {
-        runs.push(run(kernels, intensity, start, intensity.len(), y));
-    }
-}
-
-/// The run `x0..x1` of row `y` with the sum of `intensity` over it.
-#[inline]
-fn run(kernels: Kernels, intensity: &[u8], x0: usize, x1: usize, y: u32) -> Run {
-    Run {
-        x0: x0 as u32,
-        x1: x1 as u32,
-        y,
-        sum: match intensity.get(x0..x1) {
-            Some([p]) => *p as u64,
-            Some(px) => kernels.sum(px),
-            None => 0,
-        },
+    if inside != 0 {
+        push(start, intensity.len());
     }
 }
 
 /// No provisional label yet.
 const NONE: u32 = u32::MAX;
 
-/// Labels the runs of `scratch.runs` (in raster order; `scratch.rows` lists the rows that
-/// have runs, top down) and writes the regions in raster order of their first pixel into
-/// `out`, and the label image when asked for.
+/// Labels the runs of `scratch.runs` (`scratch.rows` lists the rows that have runs, top down,
+/// each with its runs left to right at `runs[start..end]`; the rows' ranges may come in any
+/// order in `runs`, without overlapping) and writes the regions in raster order of their
+/// first pixel into `out`, and the label image when asked for.
 ///
 /// One sweep down the rows: each run of row `y` is merged with the runs of row `y - 1` that
 /// touch it (8-connectivity) by a linear two-pointer walk. A run touching none starts a new
 /// provisional label; the labels form a union-find forest (path halving, the smaller label
 /// kept as the root, so a root is its component's first run in raster order). Statistics are
-/// accumulated per provisional label as the runs arrive (consecutive runs of one label add up
-/// in registers first) and merged when two labels join, so they are never revisited per run.
+/// accumulated per provisional label as the runs arrive and merged when two labels join, so
+/// they are never revisited per run.
 /// The forest has one node per component start, not per run, and stays in cache even when
 /// every run is one pixel long (noise, checkerboards).
 pub(crate) fn label_runs(
@@ -801,26 +852,25 @@ pub(crate) fn label_runs(
     acc.clear();
     run_label.clear();
     run_label.resize(runs.len(), NONE);
-    // Statistics of the latest runs that joined `pending_label`, not yet in `acc`.
-    let mut pending_label = NONE;
-    let mut pending = Acc::new(0, 0, 0);
     let mut prev: Option<RowRuns> = None;
     for &row in rows.iter() {
         let (s, e) = (row.start as usize, row.end as usize);
-        let n = run_label.len();
-        let (done, rest) = run_label.split_at_mut(s.min(n));
-        let (Some(cur), Some(cur_labels)) = (runs.get(s..e), rest.get_mut(..e - s)) else {
+        let above_range = prev
+            .filter(|a| a.y + 1 == row.y)
+            .map_or(0..0, |a| a.start as usize..a.end as usize);
+        let (Some(cur), Some(above)) = (runs.get(s..e), runs.get(above_range.clone())) else {
             break;
         };
-        let (above, above_labels) = match prev.filter(|a| a.y + 1 == row.y) {
-            Some(a) => {
-                let r = a.start as usize..a.end as usize;
-                (
-                    runs.get(r.clone()).unwrap_or_default(),
-                    done.get(r).unwrap_or_default(),
-                )
-            }
-            None => (&[][..], &[][..]),
+        // The two rows' runs are disjoint ranges of `runs`, in either order.
+        let labels_of = if above_range.is_empty() || above_range.start < s {
+            let (done, rest) = run_label.split_at_mut(s);
+            rest.get_mut(..e - s).zip(done.get(above_range))
+        } else {
+            let (lo, hi) = run_label.split_at_mut(above_range.start);
+            lo.get_mut(s..e).zip(hi.get(..above_range.len()))
+        };
+        let Some((cur_labels, above_labels)) = labels_of else {
+            break;
         };
         let mut i = 0;
         for (run, label) in cur.iter().zip(cur_labels.iter_mut()) {
@@ -840,9 +890,6 @@ pub(crate) fn label_runs(
                         parent[hi as usize] = lo;
                         let absorbed = acc[hi as usize];
                         acc[lo as usize].merge(&absorbed);
-                        if pending_label == hi {
-                            pending_label = lo;
-                        }
                         root = lo;
                     }
                 }
@@ -854,22 +901,14 @@ pub(crate) fn label_runs(
             if root == NONE {
                 root = parent.len() as u32;
                 parent.push(root);
-                acc.push(Acc::new(x0, x1, run.y));
+                acc.push(Acc::new(x0, x1, row.y));
             }
             *label = root;
-            if root != pending_label {
-                if let Some(a) = acc.get_mut(pending_label as usize) {
-                    a.merge(&pending);
-                }
-                pending_label = root;
-                pending = Acc::new(x0, x1, run.y);
+            if let Some(a) = acc.get_mut(root as usize) {
+                a.add_span(x0, x1, row.y, run.sum);
             }
-            pending.add_span(x0, x1, run.y, run.sum);
         }
         prev = Some(row);
-    }
-    if let Some(a) = acc.get_mut(pending_label as usize) {
-        a.merge(&pending);
     }
 
     final_labels(parent, acc, min_area, label_of, out);
@@ -1040,4 +1079,70 @@ pub fn find_components(
         None,
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Run, runs_from_bits};
+    use crate::simd::{Dispatch, Kernels, words_for};
+
+    /// Runs found from bitmasks (long runs across words, runs ending at the row's end, words
+    /// skipped four at a time, one-pixel runs) equal a pixel-by-pixel scan, with their sums.
+    #[test]
+    fn runs_from_bits_match_a_pixel_scan() {
+        let mut s = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        for case in 0..400 {
+            let w = 1 + (next() % 700) as usize;
+            let nw = words_for(w);
+            let pixels: Vec<u8> = (0..w).map(|_| next() as u8).collect();
+            // Stretches of set and clear pixels of random lengths, some very long.
+            let mut on = vec![false; w];
+            let mut x = 0;
+            let mut state = case % 2 == 0;
+            while x < w {
+                let len = match next() % 4 {
+                    0 => 1,
+                    1 => 1 + (next() % 8) as usize,
+                    2 => 1 + (next() % 100) as usize,
+                    _ => 1 + (next() % 400) as usize,
+                };
+                for p in on.iter_mut().skip(x).take(len) {
+                    *p = state;
+                }
+                x += len;
+                state = !state;
+            }
+            let mut words = vec![0u64; nw];
+            for (x, _) in on.iter().enumerate().filter(|(_, o)| **o) {
+                words[x / 64] |= 1 << (x % 64);
+            }
+            let mut want = Vec::new();
+            let mut x = 0;
+            while x < w {
+                if on[x] {
+                    let x0 = x;
+                    while x < w && on[x] {
+                        x += 1;
+                    }
+                    let sum = pixels[x0..x].iter().map(|&p| p as u64).sum::<u64>();
+                    want.push((x0 as u32, x as u32, sum));
+                } else {
+                    x += 1;
+                }
+            }
+            for d in Dispatch::available() {
+                let mut runs: Vec<Run> = Vec::new();
+                runs_from_bits(Kernels::new(d).unwrap(), &words, &pixels, 9, &mut runs);
+                let got: Vec<_> = runs.iter().map(|r| (r.x0, r.x1, r.sum)).collect();
+                assert_eq!(got, want, "{d} case {case} width {w}");
+                assert!(runs.iter().all(|r| r.y == 9));
+            }
+        }
+    }
 }

@@ -25,7 +25,9 @@
 //! ```
 
 use crate::error::{Error, Result};
+use crate::frame::GrayView;
 use crate::ground::IntensitySet;
+use std::ops::Range;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 /// Which implementation of the row kernels runs.
@@ -219,6 +221,12 @@ impl Kernels {
         }
     }
 
+    /// The concrete level.
+    #[inline]
+    pub(crate) fn level(&self) -> Dispatch {
+        self.level
+    }
+
     /// Whether the level guarantees the POPCNT and BMI1 instructions (every x86-64 SIMD level
     /// does), so that bit-counting code may be compiled for them.
     #[inline]
@@ -246,17 +254,25 @@ impl Kernels {
         }
     }
 
-    /// The sum of the grey levels of `pixels` (a run).
+    /// The sum of the grey levels of the pixels `x0..x1` of `row` (a run; `x0 < x1 <=
+    /// row.len()`, else 0). It may read pixels of `row` outside the run
+    /// (and mask them off), which spares the AVX2 level a scalar tail.
     #[inline]
-    pub(crate) fn sum(&self, pixels: &[u8]) -> u64 {
+    pub(crate) fn run_sum(&self, row: &[u8], x0: usize, x1: usize) -> u64 {
+        let Some(px) = row.get(x0..x1) else {
+            return 0;
+        };
         match self.level {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the level was checked to be supported by this CPU when it was resolved.
-            Dispatch::Avx512 => unsafe { x86::sum_avx512(pixels) },
+            Dispatch::Avx512 => unsafe { x86::sum_avx512(px) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            Dispatch::Avx2 => unsafe { x86::sum_avx2(pixels) },
-            _ => scalar::sum(pixels),
+            // SAFETY: as above, and `x0 < x1 <= row.len()` (checked by the `get`) with
+            // `row.len() >= 32`.
+            Dispatch::Avx2 if row.len() >= 32 && x0 < x1 => unsafe {
+                x86::run_sum_avx2(row, x0, x1)
+            },
+            _ => scalar::sum(px),
         }
     }
 
@@ -355,10 +371,27 @@ impl Kernels {
                 x86::count_and_bits_avx512(row, clo, cspan, blo, bspan, words)
             },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            Dispatch::Avx2 => unsafe {
-                x86::count_and_bits_avx2(row, clo, cspan, blo, bspan, words)
-            },
+            Dispatch::Avx2 => {
+                if let Ok(view) = GrayView::packed(row, row.len(), 1) {
+                    let mut out = [(0, 0)];
+                    // SAFETY: as above. This kernel applies `inside` itself.
+                    unsafe {
+                        x86::count_and_bits_rows_avx2(
+                            view,
+                            0..1,
+                            count_set,
+                            bits_set,
+                            words,
+                            &mut out,
+                        )
+                    };
+                    return out[0];
+                }
+                (
+                    scalar::count(row, clo, cspan),
+                    scalar::bits(row, blo, bspan, words),
+                )
+            }
             _ => (
                 scalar::count(row, clo, cspan),
                 scalar::bits(row, blo, bspan, words),
@@ -375,6 +408,47 @@ impl Kernels {
     }
 }
 
+impl Kernels {
+    /// [`Kernels::count_and_bits`] for the rows `rows` of `view`, top down: row `rows.start + i`
+    /// gets words `nw * i .. nw * (i + 1)` of `words` (`nw` = [`words_for`] of the width) and
+    /// `out[i]` = (count, bits). Rows past `words` or `out` are not scanned.
+    pub(crate) fn count_and_bits_rows(
+        &self,
+        view: GrayView<'_>,
+        rows: Range<usize>,
+        count_set: &IntensitySet,
+        bits_set: &IntensitySet,
+        words: &mut [u64],
+        out: &mut [(usize, usize)],
+    ) {
+        let nw = words_for(view.width()).max(1);
+        match self.level {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the level was checked to be supported by this CPU when it was resolved.
+            Dispatch::Avx2 => unsafe {
+                x86::count_and_bits_rows_avx2(view, rows, count_set, bits_set, words, out)
+            },
+            _ => {
+                for ((y, w), o) in rows.zip(words.chunks_exact_mut(nw)).zip(out.iter_mut()) {
+                    *o = self.count_and_bits(view.row(y), count_set, bits_set, w);
+                }
+            }
+        }
+    }
+}
+
+/// The AVX2 sum of `row[x0..x1]`, for code compiled for AVX2 to inline.
+///
+/// # Safety
+/// The CPU must support AVX2, and `x0 < x1 <= row.len()` with `row.len() >= 32`.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2,popcnt,bmi1")]
+pub(crate) unsafe fn run_sum_avx2(row: &[u8], x0: usize, x1: usize) -> u64 {
+    // SAFETY: as required of the caller.
+    unsafe { x86::run_sum_avx2(row, x0, x1) }
+}
+
 /// Complements a row bitmask, keeping the bits past the row at 0.
 #[inline]
 fn invert(words: &mut [u64], width: usize) {
@@ -386,8 +460,8 @@ fn invert(words: &mut [u64], width: usize) {
     }
 }
 
-/// The portable implementations: plain loops over chunks that LLVM may vectorise for the
-/// build's baseline target.
+/// The portable implementations: plain loops (which LLVM may vectorise for the build's
+/// baseline target) and SWAR interval tests, 8 pixels per `u64`.
 mod scalar {
     /// Sum and sum of squares.
     pub(super) fn sums(row: &[u8]) -> (u64, u64) {
@@ -451,27 +525,112 @@ mod scalar {
         }
     }
 
+    /// Eight pixels per `u64` (SWAR): the interval test `p - lo > span` (wrapping) of each
+    /// byte as its top bit, without carries between bytes.
+    #[derive(Clone, Copy)]
+    struct Swar {
+        lo: u64,
+        c: u64,
+        wide: bool,
+    }
+
+    const H: u64 = 0x8080_8080_8080_8080;
+    const L7: u64 = 0x7F7F_7F7F_7F7F_7F7F;
+    const ONES: u64 = 0x0101_0101_0101_0101;
+
+    impl Swar {
+        fn new(lo: u8, span: u8) -> Swar {
+            let wide = span >= 128;
+            let c = if wide { 255 - span } else { 127 - span };
+            Swar {
+                lo: lo as u64 * ONES,
+                c: c as u64 * ONES,
+                wide,
+            }
+        }
+
+        /// The top bit of byte `i` set where byte `i` of `x` is outside the interval.
+        #[inline(always)]
+        fn outside(&self, x: u64) -> u64 {
+            // d = x - lo in every byte (Hacker's Delight 2-18: no borrow crosses a byte).
+            let d = ((x | H).wrapping_sub(self.lo & L7)) ^ ((x ^ !self.lo) & H);
+            // span <= 127: d > span iff d >= 128 or (d & 127) + (127 - span) >= 128;
+            // span >= 128: iff d >= 128 and (d & 127) + (255 - span) >= 128. No byte overflows.
+            let t = (d & L7) + self.c;
+            if self.wide { d & t & H } else { (d | t) & H }
+        }
+    }
+
+    /// The first 8 bytes of `c` as a little-endian word (zeros past its end).
+    #[inline(always)]
+    fn load8(c: &[u8]) -> u64 {
+        match c.first_chunk::<8>() {
+            Some(b) => u64::from_le_bytes(*b),
+            None => {
+                let mut b = [0u8; 8];
+                b[..c.len()].copy_from_slice(c);
+                u64::from_le_bytes(b)
+            }
+        }
+    }
+
+    /// The top bits of the bytes of `o` (only top bits set) as 8 bits, byte `i` to bit `i`.
+    #[inline(always)]
+    fn movemask8(o: u64) -> u64 {
+        ((o >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56
+    }
+
     /// Pixels with `p - lo <= span` (wrapping).
     pub(super) fn count(row: &[u8], lo: u8, span: u8) -> usize {
-        let mut n = 0usize;
-        for chunk in row.chunks(255) {
-            let mut c = 0u8;
-            for &p in chunk {
-                c += (p.wrapping_sub(lo) <= span) as u8;
+        let t = Swar::new(lo, span);
+        let mut outside = 0usize;
+        let tail = row.chunks_exact(8).remainder();
+        // Byte counters take at most 255 words of 8 pixels between flushes.
+        let body = &row[..row.len() - tail.len()];
+        for block in body.chunks(8 * 255) {
+            let mut acc = 0u64;
+            for c in block.chunks_exact(8) {
+                acc += t.outside(load8(c)) >> 7;
             }
-            n += c as usize;
+            outside += sum_bytes(acc);
         }
-        n
+        let mut acc = 0u64;
+        if !tail.is_empty() {
+            acc += (t.outside(load8(tail)) & ((1u64 << (8 * tail.len())) - 1)) >> 7;
+        }
+        row.len() - outside - sum_bytes(acc)
+    }
+
+    /// The sum of the eight bytes of `acc`.
+    #[inline(always)]
+    fn sum_bytes(acc: u64) -> usize {
+        // 16-bit sums of byte pairs cannot overflow.
+        let pairs = (acc & 0x00FF_00FF_00FF_00FF) + ((acc >> 8) & 0x00FF_00FF_00FF_00FF);
+        (pairs.wrapping_mul(0x0001_0001_0001_0001) >> 48) as usize
     }
 
     /// Bitmask of the pixels with `p - lo <= span`; returns their count.
     pub(super) fn bits(row: &[u8], lo: u8, span: u8, words: &mut [u64]) -> usize {
+        let t = Swar::new(lo, span);
         let mut n = 0usize;
-        for (word, chunk) in words.iter_mut().zip(row.chunks(64)) {
+        let full = row.chunks_exact(64);
+        let tail = full.remainder();
+        let nfull = row.len() / 64;
+        for (word, chunk) in words.iter_mut().zip(full) {
             let mut m = 0u64;
-            for (i, &p) in chunk.iter().enumerate() {
-                m |= ((p.wrapping_sub(lo) <= span) as u64) << i;
+            for (i, c) in chunk.chunks_exact(8).enumerate() {
+                m |= movemask8(t.outside(load8(c))) << (8 * i);
             }
+            let m = !m;
+            *word = m;
+            n += m.count_ones() as usize;
+        }
+        if let Some(word) = words.get_mut(nfull).filter(|_| !tail.is_empty()) {
+            let mut m = 0u64;
+            for (i, c) in tail.chunks(8).enumerate() {
+                m |= movemask8(t.outside(load8(c))) << (8 * i);
+            }
+            let m = !m & super::tail_mask(tail.len());
             *word = m;
             n += m.count_ones() as usize;
         }
@@ -485,8 +644,11 @@ mod scalar {
 mod x86 {
     //! AVX2 and AVX-512 kernels. Each is `unsafe` only because it needs its target features;
     //! loads stay inside the slices (full chunks, then a masked or scalar tail).
-    use super::scalar;
+    use super::{scalar, words_for};
+    use crate::frame::GrayView;
+    use crate::ground::IntensitySet;
     use std::arch::x86_64::*;
+    use std::ops::Range;
 
     /// Rows are summed in blocks short enough for 32-bit lanes of squares not to overflow.
     const SQ_BLOCK: usize = 1 << 16;
@@ -648,26 +810,6 @@ mod x86 {
         _mm512_reduce_add_epi64(s) as u64
     }
 
-    #[target_feature(enable = "avx2,popcnt,bmi1")]
-    pub(super) unsafe fn sum_avx2(pixels: &[u8]) -> u64 {
-        if pixels.len() < 32 {
-            return scalar::sum(pixels);
-        }
-        let zero = _mm256_setzero_si256();
-        let mut s = zero;
-        let chunks = pixels.chunks_exact(32);
-        let tail = chunks.remainder();
-        for c in chunks {
-            // SAFETY: `c` is 32 readable bytes.
-            let v = unsafe { _mm256_loadu_si256(c.as_ptr().cast()) };
-            s = _mm256_add_epi64(s, _mm256_sad_epu8(v, zero));
-        }
-        let s2 = _mm_add_epi64(_mm256_castsi256_si128(s), _mm256_extracti128_si256::<1>(s));
-        (_mm_cvtsi128_si64(s2) as u64)
-            .wrapping_add(_mm_extract_epi64::<1>(s2) as u64)
-            .wrapping_add(scalar::sum(tail))
-    }
-
     /// The AVX-512 interval test of 64 pixels: bit `i` set when `v[i] - lo <= span`.
     #[inline]
     #[target_feature(enable = "avx512f,avx512bw")]
@@ -814,37 +956,411 @@ mod x86 {
         n
     }
 
+    /// The constants of the signed-compare form of an interval test: with `bias = lo ^ 0x80`
+    /// and `thr = span ^ 0x80`, `(v - bias) > thr` (signed bytes) holds exactly where
+    /// `v - lo > span` (wrapping, unsigned): the pixel is outside the interval.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn outside_consts(set: &IntensitySet) -> (__m256i, __m256i) {
+        let (lo, span, _) = set.parts();
+        (
+            _mm256_set1_epi8((lo ^ 0x80) as i8),
+            _mm256_set1_epi8((span ^ 0x80) as i8),
+        )
+    }
+
+    /// 0xFF in the bytes of `v` outside the interval of [`outside_consts`]: two instructions.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn outside256(v: __m256i, bias: __m256i, thr: __m256i) -> __m256i {
+        _mm256_cmpgt_epi8(_mm256_sub_epi8(v, bias), thr)
+    }
+
+    /// The sum of the four 64-bit lanes of `v`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn hsum64(v: __m256i) -> u64 {
+        let s2 = _mm_add_epi64(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+        (_mm_cvtsi128_si64(s2) as u64).wrapping_add(_mm_extract_epi64::<1>(s2) as u64)
+    }
+
+    /// Frames of at least this many pixels (512 KiB: more than half of an L2) prefetch the
+    /// block of rows above while they test a block.
+    const PREFETCH_PIXELS: usize = 1 << 19;
+
+    /// Full 64-pixel words between two flushes of the byte counters (2 per word and lane:
+    /// at most 254 < 256).
+    const COUNT_FLUSH: usize = 127;
+
+    /// The one-sided form of an interval test, for bitmasks: the top bit of
+    /// [`high256`]`::<SUB, ADDS>(v, lo, k)` is set exactly where `v - lo > span` (wrapping).
+    /// `d = v - lo` (skipped when `lo == 0`: `SUB` false), then `d > span` is the top bit of
+    /// `d + (127 - span)` saturated when `span <= 127` (`ADDS`), else of `d - (span - 127)`
+    /// saturated. One instruction (two with the subtraction) and no compare.
+    fn high_consts(set: &IntensitySet) -> (bool, bool, i8, i8) {
+        let (lo, span, _) = set.parts();
+        let adds = span <= 127;
+        let k = if adds { 127 - span } else { span - 127 };
+        (lo != 0, adds, lo as i8, k as i8)
+    }
+
+    /// See [`high_consts`].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn high256<const SUB: bool, const ADDS: bool>(v: __m256i, lo: __m256i, k: __m256i) -> __m256i {
+        let d = if SUB { _mm256_sub_epi8(v, lo) } else { v };
+        if ADDS {
+            _mm256_adds_epu8(d, k)
+        } else {
+            _mm256_subs_epu8(d, k)
+        }
+    }
+
+    /// One read of `row` for two sets (see [`super::Kernels::count_and_bits`]), `inside`
+    /// applied: per 32 pixels one load, the count test in two instructions with the count
+    /// kept in byte lanes (flushed by a SAD), the bitmask test in one or two and a
+    /// `movemask`. The tail of a row of at least 32 pixels is read by loads that end at the
+    /// row's end (the pixels already counted are shifted out of the masks).
+    /// [`super::Kernels::count_and_bits_rows`]: the row loop compiled with the kernel inlined
+    /// and the form of the bitmask test chosen once.
     #[target_feature(enable = "avx2,popcnt,bmi1")]
-    pub(super) unsafe fn count_and_bits_avx2(
-        row: &[u8],
-        clo: u8,
-        cspan: u8,
-        blo: u8,
-        bspan: u8,
+    pub(super) unsafe fn count_and_bits_rows_avx2(
+        view: GrayView<'_>,
+        rows: Range<usize>,
+        count_set: &IntensitySet,
+        bits_set: &IntensitySet,
         words: &mut [u64],
-    ) -> (usize, usize) {
-        let (vclo, vcspan) = (_mm256_set1_epi8(clo as i8), _mm256_set1_epi8(cspan as i8));
-        let (vblo, vbspan) = (_mm256_set1_epi8(blo as i8), _mm256_set1_epi8(bspan as i8));
-        let (mut c, mut n) = (0usize, 0usize);
-        let full = row.len() / 64;
-        for (word, chunk) in words.iter_mut().zip(row.chunks_exact(64)) {
-            let mut m = 0u64;
-            for (half, h) in chunk.chunks_exact(32).enumerate() {
-                // SAFETY: `h` is 32 readable bytes.
-                let v = unsafe { _mm256_loadu_si256(h.as_ptr().cast()) };
-                c += test256(v, vclo, vcspan).count_ones() as usize;
-                m |= (test256(v, vblo, vbspan) as u64) << (32 * half);
+        out: &mut [(usize, usize)],
+    ) {
+        rows_with(view, rows, count_set, bits_set, words, out);
+    }
+
+    /// The tests of [`count_and_bits_avx2`] as vectors: the count set's outside test
+    /// ([`outside_consts`]), the bitmask set's top-bit test ([`high_consts`]) and what turns
+    /// its bits and count into the set's.
+    struct RowTests {
+        cb: __m256i,
+        ct: __m256i,
+        lo: __m256i,
+        k: __m256i,
+        /// All ones when the bitmask set is its interval (the bits are complemented).
+        flip: u64,
+        /// Whether the count set is its interval.
+        cinside: bool,
+        count_set: IntensitySet,
+        bits_set: IntensitySet,
+    }
+
+    /// Rows `rows` of `view` into consecutive runs of [`words_for`] words of `words`, and
+    /// `out`.
+    #[inline]
+    #[target_feature(enable = "avx2,popcnt,bmi1")]
+    fn rows_with(
+        view: GrayView<'_>,
+        rows: Range<usize>,
+        count_set: &IntensitySet,
+        bits_set: &IntensitySet,
+        words: &mut [u64],
+        out: &mut [(usize, usize)],
+    ) {
+        let (cb, ct) = outside_consts(count_set);
+        let (sub, adds, lo, k) = high_consts(bits_set);
+        let t = RowTests {
+            cb,
+            ct,
+            lo: _mm256_set1_epi8(lo),
+            k: _mm256_set1_epi8(k),
+            flip: if bits_set.parts().2 { u64::MAX } else { 0 },
+            cinside: count_set.parts().2,
+            count_set: *count_set,
+            bits_set: *bits_set,
+        };
+        // Prefetching the block above pays when the frame is larger than L2.
+        if view.width() * view.height() >= PREFETCH_PIXELS {
+            match (sub, adds) {
+                (false, true) => rows_as::<false, true, true>(view, rows, &t, words, out),
+                (false, false) => rows_as::<false, false, true>(view, rows, &t, words, out),
+                (true, true) => rows_as::<true, true, true>(view, rows, &t, words, out),
+                (true, false) => rows_as::<true, false, true>(view, rows, &t, words, out),
             }
-            *word = m;
-            n += m.count_ones() as usize;
+        } else {
+            match (sub, adds) {
+                (false, true) => rows_as::<false, true, false>(view, rows, &t, words, out),
+                (false, false) => rows_as::<false, false, false>(view, rows, &t, words, out),
+                (true, true) => rows_as::<true, true, false>(view, rows, &t, words, out),
+                (true, false) => rows_as::<true, false, false>(view, rows, &t, words, out),
+            }
         }
-        let tail = &row[full * 64..];
-        if let Some(word) = words.get_mut(full).filter(|_| !tail.is_empty()) {
-            c += scalar::count(tail, clo, cspan);
-            let m = word256(tail, vblo, vbspan, blo, bspan);
-            *word = m;
-            n += m.count_ones() as usize;
+    }
+
+    /// [`rows_with`] for one form of the bitmask test, each row's kernel inline.
+    #[target_feature(enable = "avx2,popcnt,bmi1")]
+    fn rows_as<const SUB: bool, const ADDS: bool, const PREFETCH: bool>(
+        view: GrayView<'_>,
+        rows: Range<usize>,
+        t: &RowTests,
+        words: &mut [u64],
+        out: &mut [(usize, usize)],
+    ) {
+        let zero = _mm256_setzero_si256();
+        let len = view.width();
+        let nw = words_for(len).max(1);
+        let full = len / 64;
+        let r = len - full * 64;
+        let ahead = rows.len();
+        for ((y, words), o) in rows.zip(words.chunks_exact_mut(nw)).zip(out.iter_mut()) {
+            let row = view.row(y);
+            // The same row of the block above, prefetched while this one is tested.
+            let delta = match y.checked_sub(ahead).filter(|_| PREFETCH) {
+                Some(a) => view.row(a).as_ptr() as isize - row.as_ptr() as isize,
+                None => 0,
+            };
+            let (mut outside, mut n) = (0u64, 0u64);
+            let mut j = 0;
+            while j < full {
+                let end = if full - j > COUNT_FLUSH {
+                    j + COUNT_FLUSH
+                } else {
+                    full
+                };
+                let mut acc = zero;
+                for (word, c) in words[j..end]
+                    .iter_mut()
+                    .zip(row[j * 64..end * 64].chunks_exact(64))
+                {
+                    // SAFETY: `c` is 64 readable bytes.
+                    let (v0, v1) = unsafe {
+                        (
+                            _mm256_loadu_si256(c.as_ptr().cast()),
+                            _mm256_loadu_si256(c.as_ptr().add(32).cast()),
+                        )
+                    };
+                    if PREFETCH {
+                        // A prefetch is only a hint: it reads nothing and cannot fault.
+                        _mm_prefetch::<_MM_HINT_T0>(c.as_ptr().wrapping_offset(delta).cast());
+                    }
+                    acc = _mm256_sub_epi8(acc, outside256(v0, t.cb, t.ct));
+                    acc = _mm256_sub_epi8(acc, outside256(v1, t.cb, t.ct));
+                    let b0 = _mm256_movemask_epi8(high256::<SUB, ADDS>(v0, t.lo, t.k)) as u32;
+                    let b1 = _mm256_movemask_epi8(high256::<SUB, ADDS>(v1, t.lo, t.k)) as u32;
+                    let m = (b0 as u64 | ((b1 as u64) << 32)) ^ t.flip;
+                    *word = m;
+                    n += m.count_ones() as u64;
+                }
+                outside += hsum64(_mm256_sad_epu8(acc, zero));
+                j = end;
+            }
+            if let Some(word) = words.get_mut(full).filter(|_| r > 0) {
+                let (mut out_bits, mut oc) = (0u64, 0u64);
+                if len >= 32 {
+                    // Pieces of at most 32 pixels, each loaded as the 32 bytes that end with it.
+                    let mut off = 0;
+                    while off < r {
+                        let take = (r - off).min(32);
+                        let end = full * 64 + off + take;
+                        // SAFETY: `32 <= end <= len`, so bytes `end - 32..end` are in `row`.
+                        let v = unsafe { _mm256_loadu_si256(row.as_ptr().add(end - 32).cast()) };
+                        let o = _mm256_movemask_epi8(outside256(v, t.cb, t.ct)) as u32;
+                        oc += (o >> (32 - take)).count_ones() as u64;
+                        let b = _mm256_movemask_epi8(high256::<SUB, ADDS>(v, t.lo, t.k)) as u32;
+                        out_bits |= ((b >> (32 - take)) as u64) << off;
+                        off += take;
+                    }
+                } else {
+                    let (clo, cspan, _) = t.count_set.parts();
+                    let (blo, bspan, _) = t.bits_set.parts();
+                    for (i, &p) in row[full * 64..].iter().enumerate() {
+                        oc += (p.wrapping_sub(clo) > cspan) as u64;
+                        out_bits |= ((p.wrapping_sub(blo) > bspan) as u64) << i;
+                    }
+                }
+                let m = (out_bits ^ t.flip) & super::tail_mask(len);
+                *word = m;
+                n += m.count_ones() as u64;
+                outside += oc;
+            }
+            let outside = outside as usize;
+            *o = (if t.cinside { len - outside } else { outside }, n as usize);
         }
-        (c, n)
+    }
+
+    /// 32 bytes of 0xFF, 32 of 0, 32 of 0xFF: 32-byte windows of it are lane masks.
+    static EDGES: [u8; 96] = {
+        let mut t = [0xFFu8; 96];
+        let mut i = 32;
+        while i < 64 {
+            t[i] = 0;
+            i += 1;
+        }
+        t
+    };
+
+    /// The sum of `row[x0..x1]`; requires `x0 < x1 <= row.len()` and `row.len() >= 32`. Full
+    /// blocks of 32, then one load of the 32 bytes of `row` that cover the rest, masked.
+    #[inline]
+    #[target_feature(enable = "avx2,popcnt,bmi1")]
+    pub(super) unsafe fn run_sum_avx2(row: &[u8], x0: usize, x1: usize) -> u64 {
+        let zero = _mm256_setzero_si256();
+        let mut s = zero;
+        let mut p = x0;
+        while p + 32 <= x1 {
+            // SAFETY: `p + 32 <= x1 <= row.len()`.
+            let v = unsafe { _mm256_loadu_si256(row.as_ptr().add(p).cast()) };
+            s = _mm256_add_epi64(s, _mm256_sad_epu8(v, zero));
+            p += 32;
+        }
+        if p < x1 {
+            // `base + 32 <= row.len()`, `0 <= p - base < 32` and `0 < x1 - base <= 32`.
+            let base = p.min(row.len() - 32);
+            // SAFETY: bytes `base..base + 32` are in `row`; the windows of `EDGES` start at
+            // `64 - (p - base)` (in 33..=64) and `32 - (x1 - base)` (in 0..32), both with
+            // 32 bytes after them.
+            let (v, from, below) = unsafe {
+                (
+                    _mm256_loadu_si256(row.as_ptr().add(base).cast()),
+                    _mm256_loadu_si256(EDGES.as_ptr().add(64 - (p - base)).cast()),
+                    _mm256_loadu_si256(EDGES.as_ptr().add(32 - (x1 - base)).cast()),
+                )
+            };
+            let v = _mm256_and_si256(v, _mm256_and_si256(from, below));
+            s = _mm256_add_epi64(s, _mm256_sad_epu8(v, zero));
+        }
+        hsum64(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every level's row kernels against per-pixel definitions, on the widths around the SIMD
+    //! boundaries and the flush of the byte counters, and on the interval forms of each test.
+    use super::{Dispatch, Kernels, words_for};
+    use crate::frame::GrayView;
+    use crate::ground::IntensitySet;
+
+    /// A xorshift byte stream biased to the extremes (0, 127, 128, 255) and the set bounds.
+    fn bytes(n: usize, seed: u64, special: &[u8]) -> Vec<u8> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                match s % 4 {
+                    0 => special[(s >> 8) as usize % special.len()],
+                    _ => (s >> 24) as u8,
+                }
+            })
+            .collect()
+    }
+
+    /// Sets of every form: both senses, `lo` 0 or not, spans on both sides of 127.
+    fn sets() -> Vec<IntensitySet> {
+        let mut v = Vec::new();
+        for &(lo, hi) in &[
+            (0u8, 0u8),
+            (0, 99),
+            (0, 127),
+            (0, 128),
+            (0, 254),
+            (0, 255),
+            (1, 255),
+            (37, 38),
+            (100, 200),
+            (128, 255),
+            (255, 255),
+            (5, 140),
+        ] {
+            let set = IntensitySet::between(|p| p >= lo as f64, |p| p <= hi as f64);
+            v.push(set);
+            v.push(set.complement());
+        }
+        v.push(IntensitySet::EMPTY);
+        v.push(IntensitySet::EMPTY.complement());
+        v
+    }
+
+    fn levels() -> Vec<Kernels> {
+        Dispatch::available()
+            .map(|d| Kernels::new(d).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn count_and_bits_rows_match_the_definition() {
+        let sets = sets();
+        let mut widths: Vec<usize> = (1..=130).collect();
+        widths.extend([255, 256, 257, 8127, 8128, 8129, 8191, 8192, 8193, 16_300]);
+        for (wi, &w) in widths.iter().enumerate() {
+            let rows = 3;
+            let stride = w + (wi % 5);
+            let data = bytes(
+                stride * rows,
+                wi as u64,
+                &[0, 1, 127, 128, 254, 255, 37, 99],
+            );
+            let view = GrayView::new(&data, w, rows, stride).unwrap();
+            let nw = words_for(w);
+            for (si, cset) in sets.iter().enumerate() {
+                // Every bits set for a few count sets, every count set for a few bits sets.
+                let bsets: Vec<&IntensitySet> = if w > 300 {
+                    sets.iter().skip(si % 4).step_by(6).collect()
+                } else if si % 7 == 0 {
+                    sets.iter().collect()
+                } else {
+                    sets.iter().skip(si % 3).step_by(5).collect()
+                };
+                for bset in bsets {
+                    let mut want_words = vec![0u64; nw * rows];
+                    let mut want = Vec::new();
+                    for y in 0..rows {
+                        let row = view.row(y);
+                        let c = row.iter().filter(|&&p| cset.contains(p)).count();
+                        let mut n = 0;
+                        for (x, &p) in row.iter().enumerate() {
+                            if bset.contains(p) {
+                                want_words[y * nw + x / 64] |= 1 << (x % 64);
+                                n += 1;
+                            }
+                        }
+                        want.push((c, n));
+                    }
+                    for k in levels() {
+                        let mut words = vec![!0u64; nw * rows];
+                        let mut out = vec![(7, 7); rows];
+                        k.count_and_bits_rows(view, 0..rows, cset, bset, &mut words, &mut out);
+                        assert_eq!(out, want, "{:?} w {w} {cset:?} {bset:?}", k.level());
+                        assert_eq!(words, want_words, "{:?} w {w} {cset:?} {bset:?}", k.level());
+                        let mut one = vec![!0u64; nw];
+                        let got = k.count_and_bits(view.row(1), cset, bset, &mut one);
+                        assert_eq!(got, want[1], "{:?} w {w}", k.level());
+                        assert_eq!(one[..], want_words[nw..2 * nw], "{:?} w {w}", k.level());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn run_sums_match_the_definition() {
+        for w in [1usize, 2, 31, 32, 33, 63, 64, 65, 100, 129] {
+            let row = bytes(w, w as u64, &[0, 255]);
+            for x0 in 0..w {
+                for x1 in x0 + 1..=w {
+                    let want: u64 = row[x0..x1].iter().map(|&p| p as u64).sum();
+                    for k in levels() {
+                        assert_eq!(
+                            k.run_sum(&row, x0, x1),
+                            want,
+                            "{:?} {w} {x0}..{x1}",
+                            k.level()
+                        );
+                    }
+                }
+            }
+            for k in levels() {
+                assert_eq!(k.run_sum(&row, 3, 2), 0);
+                assert_eq!(k.run_sum(&row, 0, w + 1), 0);
+            }
+        }
     }
 }

@@ -207,6 +207,70 @@ fn check_regions(
     Ok(())
 }
 
+/// The pipeline's report, mask and labels on one frame equal the reference stage by stage,
+/// at every dispatch level.
+fn check_pipeline(
+    data: &[u8],
+    w: usize,
+    h: usize,
+    stride: usize,
+    (mu1, mu2, lmu2, k): (f64, f64, f64, Option<f64>),
+    divisor: usize,
+    min_area: u64,
+) -> Result<(), TestCaseError> {
+    let view = GrayView::new(data, w, h, stride).unwrap();
+    let img = reference::unpack(data, w, h, stride);
+    let criterion = match k {
+        None => HorizonCriterion::Darker,
+        Some(k) => HorizonCriterion::Differs { k },
+    };
+    let params = PipelineParams {
+        ground: GroundParams {
+            window: GroundWindow::BottomPart { divisor },
+        },
+        horizon: HorizonParams {
+            mu1,
+            mu2,
+            criterion,
+        },
+        landmarks: LandmarkParams { mu2: lmu2 },
+        regions: RegionParams { beta: 5, min_area },
+        label_image: true,
+        ..PipelineParams::default()
+    };
+    let rows = (h / divisor).max(1);
+    let (n, s, q) = reference::ground_sums(&img, rows);
+    for level in levels() {
+        let mut p = Pipeline::new(params).unwrap();
+        p.set_dispatch(level).unwrap();
+        prop_assert_eq!(p.dispatch(), level);
+        let report = p.process(view, 0.0).unwrap().clone();
+        let sig = report.signature;
+        prop_assert_eq!(sig.count, n);
+        prop_assert_eq!(sig.mean, s as f64 / n as f64);
+        let var =
+            (n as u128 * q as u128 - s as u128 * s as u128) as f64 / (n as u128 * n as u128) as f64;
+        prop_assert_eq!(sig.std, var.sqrt());
+        let horizon = reference::horizon(&img, sig.mean, sig.std, mu1, mu2, k);
+        prop_assert_eq!(
+            report.horizon.map(|h| (h.row, h.count)),
+            horizon,
+            "{}",
+            level
+        );
+        let (mask, count) = reference::landmark_mask(&img, sig.mean, horizon.map(|h| h.0), lmu2);
+        prop_assert_eq!(report.landmark_pixels, count);
+        let got_mask = p.landmark_mask().unwrap();
+        prop_assert_eq!(got_mask.as_raw(), &mask.px[..]);
+        let want: Vec<PixelSet> = reference::components(&mask)
+            .into_iter()
+            .filter(|s| s.len() as u64 >= min_area)
+            .collect();
+        check_regions(&report.regions, p.label_image().unwrap(), &want, &img)?;
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
@@ -219,46 +283,7 @@ proptest! {
         k in proptest::option::of(0.05..4.0f64),
         divisor in 1usize..=8, min_area in prop_oneof![Just(1u64), 1u64..12],
     ) {
-        let view = GrayView::new(&data, w, h, stride).unwrap();
-        let img = reference::unpack(&data, w, h, stride);
-        let criterion = match k {
-            None => HorizonCriterion::Darker,
-            Some(k) => HorizonCriterion::Differs { k },
-        };
-        let params = PipelineParams {
-            ground: GroundParams { window: GroundWindow::BottomPart { divisor } },
-            horizon: HorizonParams { mu1, mu2, criterion },
-            landmarks: LandmarkParams { mu2: lmu2 },
-            regions: RegionParams { beta: 5, min_area },
-            label_image: true,
-            ..PipelineParams::default()
-        };
-        let rows = (h / divisor).max(1);
-        let (n, s, q) = reference::ground_sums(&img, rows);
-        for level in levels() {
-            let mut p = Pipeline::new(params).unwrap();
-            p.set_dispatch(level).unwrap();
-            prop_assert_eq!(p.dispatch(), level);
-            let report = p.process(view, 0.0).unwrap().clone();
-            let sig = report.signature;
-            prop_assert_eq!(sig.count, n);
-            prop_assert_eq!(sig.mean, s as f64 / n as f64);
-            let var = (n as u128 * q as u128 - s as u128 * s as u128) as f64
-                / (n as u128 * n as u128) as f64;
-            prop_assert_eq!(sig.std, var.sqrt());
-            let horizon = reference::horizon(&img, sig.mean, sig.std, mu1, mu2, k);
-            prop_assert_eq!(report.horizon.map(|h| (h.row, h.count)), horizon, "{}", level);
-            let (mask, count) =
-                reference::landmark_mask(&img, sig.mean, horizon.map(|h| h.0), lmu2);
-            prop_assert_eq!(report.landmark_pixels, count);
-            let got_mask = p.landmark_mask().unwrap();
-            prop_assert_eq!(got_mask.as_raw(), &mask.px[..]);
-            let want: Vec<PixelSet> = reference::components(&mask)
-                .into_iter()
-                .filter(|s| s.len() as u64 >= min_area)
-                .collect();
-            check_regions(&report.regions, p.label_image().unwrap(), &want, &img)?;
-        }
+        check_pipeline(&data, w, h, stride, (mu1, mu2, lmu2, k), divisor, min_area)?;
     }
 
     /// Worst-case and adversarial masks (checkerboards, stripes, diagonals, nested hollow
@@ -346,6 +371,39 @@ proptest! {
             let sig = ground_signature_dispatch(view, &params, level).unwrap();
             prop_assert_eq!((sig.count, sig.mean, sig.std), (n, s as f64 / n as f64, var.sqrt()));
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    /// Wide frames, whose fused pass reads blocks of up to 32 rows (bottom-up blocks, rows
+    /// top-down inside): the horizon falls anywhere in a block, at its edges or in none.
+    #[test]
+    fn wide_frames_match_reference_on_every_level(
+        w in prop::sample::select(vec![640usize, 700, 1283, 2048, 2111]),
+        h in prop_oneof![1usize..=4, 30usize..=100],
+        pad in 0usize..9, seed: u64, lmu2 in unit(), darker: bool,
+    ) {
+        let stride = w + pad;
+        let data = reference::make_frame(w, h, stride, Style::Terrain, seed);
+        let k = (!darker).then_some(2.0);
+        check_pipeline(&data, w, h, stride, (0.5, 0.8, lmu2, k), 6, 1)?;
+    }
+}
+
+/// Frames larger than L2, whose fused pass also prefetches the block of rows above the one it
+/// tests, equal the reference at every level.
+#[test]
+fn large_frames_match_reference_on_every_level() {
+    for (w, h, pad, seed) in [
+        (2100, 260, 3, 11u64),
+        (1100, 480, 0, 12),
+        (1100, 480, 5, 13),
+    ] {
+        let stride = w + pad;
+        let data = reference::make_frame(w, h, stride, Style::Terrain, seed);
+        check_pipeline(&data, w, h, stride, (0.5, 0.8, 0.8, None), 6, 1).unwrap();
     }
 }
 
