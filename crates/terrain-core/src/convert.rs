@@ -13,9 +13,35 @@
 //!
 //! The thesis's Java took the low byte of the packed ARGB pixel (`pixel & 0xff`), which is the
 //! blue channel, as its grey level; this crate computes luma instead.
+//!
+//! # Speed
+//! The conversions and [`resize_area_with`] run the AVX2 kernels when the dispatch level
+//! ([`crate::simd::Dispatch`]) is AVX2 or AVX-512 and the portable loops at
+//! [`Dispatch::Scalar`]; every level gives the same bytes (integer arithmetic only). Choose the
+//! level per call with [`to_gray_dispatch`] and [`ResizeScratch::with_dispatch`]; `Auto` (the
+//! default) follows [`crate::simd::default_dispatch`].
 
 use crate::error::{Error, FrameError, Result};
 use crate::frame::{GrayImage, GrayView, needed_len};
+use crate::simd::Dispatch;
+
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+/// Whether `level` (resolved) runs the AVX2 kernels of this module.
+#[inline]
+fn use_avx2(level: Dispatch) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        matches!(level, Dispatch::Avx2 | Dispatch::Avx512)
+            && std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = level;
+        false
+    }
+}
 
 /// The pixel layout of a colour (or YUYV) frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -113,24 +139,77 @@ pub fn to_gray(
     format: PixelFormat,
     dst: &mut GrayImage,
 ) -> Result<()> {
+    to_gray_dispatch(
+        src,
+        width,
+        height,
+        stride_bytes,
+        format,
+        dst,
+        Dispatch::Auto,
+    )
+}
+
+/// [`to_gray`] at the dispatch level `dispatch` (see [`crate::simd`]); every level gives the
+/// same bytes. Errors as [`to_gray`] does, and when the CPU cannot run `dispatch`.
+///
+/// ```
+/// use terrain_core::convert::{PixelFormat, to_gray_dispatch};
+/// use terrain_core::frame::GrayImage;
+/// use terrain_core::simd::Dispatch;
+/// let bgra = [0, 0, 255, 9, 10, 10, 10, 9];
+/// let mut grey = GrayImage::new(2, 1)?;
+/// to_gray_dispatch(&bgra, 2, 1, 8, PixelFormat::Bgra8, &mut grey, Dispatch::Scalar)?;
+/// assert_eq!(grey.as_raw(), &[76, 10]);
+/// # Ok::<(), terrain_core::Error>(())
+/// ```
+pub fn to_gray_dispatch(
+    src: &[u8],
+    width: usize,
+    height: usize,
+    stride_bytes: usize,
+    format: PixelFormat,
+    dst: &mut GrayImage,
+    dispatch: Dispatch,
+) -> Result<()> {
+    let level = dispatch.resolve()?;
     let row_bytes = check_layout(src, width, height, stride_bytes, format)?;
     dst.check_size("destination", width, height)?;
-    for (y, out) in dst.rows_mut().enumerate() {
-        let start = y * stride_bytes;
-        let row = &src[start..start + row_bytes];
-        match format {
-            PixelFormat::Rgb8 => convert_row::<3>(row, out, 0, 2),
-            PixelFormat::Bgr8 => convert_row::<3>(row, out, 2, 0),
-            PixelFormat::Rgba8 => convert_row::<4>(row, out, 0, 2),
-            PixelFormat::Bgra8 => convert_row::<4>(row, out, 2, 0),
-            PixelFormat::Yuyv => {
-                for (o, px) in out.iter_mut().zip(row.chunks_exact(2)) {
-                    *o = px[0];
-                }
-            }
+    let simd = use_avx2(level);
+    let run = |row: &[u8], out: &mut [u8]| {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: `use_avx2` checked that this CPU runs AVX2.
+            return unsafe { x86::gray_row(format, row, out) };
+        }
+        let _ = simd;
+        scalar_row(format, row, out)
+    };
+    if stride_bytes == row_bytes {
+        // Packed rows: the frame is one long row (no short tail per row).
+        run(&src[..row_bytes * height], dst.as_raw_mut());
+    } else {
+        for (y, out) in dst.rows_mut().enumerate() {
+            let start = y * stride_bytes;
+            run(&src[start..start + row_bytes], out);
         }
     }
     Ok(())
+}
+
+/// The portable conversion of a row of `format` pixels into the `dst.len()` pixels of `dst`.
+fn scalar_row(format: PixelFormat, row: &[u8], out: &mut [u8]) {
+    match format {
+        PixelFormat::Rgb8 => convert_row::<3>(row, out, 0, 2),
+        PixelFormat::Bgr8 => convert_row::<3>(row, out, 2, 0),
+        PixelFormat::Rgba8 => convert_row::<4>(row, out, 0, 2),
+        PixelFormat::Bgra8 => convert_row::<4>(row, out, 2, 0),
+        PixelFormat::Yuyv => {
+            for (o, px) in out.iter_mut().zip(row.chunks_exact(2)) {
+                *o = px[0];
+            }
+        }
+    }
 }
 
 #[inline]
@@ -186,9 +265,12 @@ pub fn resize_area(src: GrayView<'_>, dst: &mut GrayImage) -> Result<()> {
 }
 
 /// Buffers and weight tables of [`resize_area_with`], kept from call to call: the tables are
-/// computed once per pair of sizes, and nothing is allocated once the buffers have grown.
+/// computed once per pair of sizes, and nothing is allocated once the buffers have grown. The
+/// scratch also holds the dispatch level the resize runs at ([`ResizeScratch::with_dispatch`];
+/// [`Dispatch::Auto`] by default).
 #[derive(Debug, Clone, Default)]
 pub struct ResizeScratch {
+    dispatch: Dispatch,
     /// `(src_w, src_h, dst_w, dst_h)` the tables were made for.
     sizes: (usize, usize, usize, usize),
     /// Output column `ox` reads source columns `x_first[ox] .. x_first[ox] + taps`.
@@ -196,15 +278,67 @@ pub struct ResizeScratch {
     /// Their weights, `taps` per output column (0 pads columns that overlap fewer cells).
     x_weights: Vec<u32>,
     taps: usize,
+    /// The same weights, `taps_pad` (`taps` rounded up to 4 or to a multiple of 8) per output
+    /// column.
+    x_weights_pad: Vec<u32>,
+    taps_pad: usize,
     /// Per output row: the first source row and the weights of the rows it reads.
     y_span: Vec<(usize, usize, usize)>,
     y_weights: Vec<u32>,
+    /// The multiply-shift that divides every numerator of these sizes by `src_w * src_h`,
+    /// when one fits in 32 bits and every row weight fits `i16` (the AVX2 path with 32-bit
+    /// row sums needs both).
+    simd_plan: Option<(u64, u32)>,
+    /// The row weights divided by `gcd(src_h, dst_h)`, when each is at most 64 and an output
+    /// row's reduced weights sum to at most 257 (so two rows go through one `maddubs` and the
+    /// column sums fit 16 bits), with the divisor `src_w * src_h / gcd` and its multiply-shift.
+    narrow: Option<(u64, (u64, u32))>,
+    y_weights_narrow: Vec<u8>,
+    /// With `narrow`, when an output row's column sums fit `i16` and there are at most 16
+    /// taps: the column weights as `i16`, `taps16` (8 or 16; 0: not available) per column.
+    x_weights16: Vec<i16>,
+    taps16: usize,
+    cols16: Vec<u16>,
     /// Weighted column sums of the current output row.
     cols32: Vec<u32>,
     cols64: Vec<u64>,
 }
 
 impl ResizeScratch {
+    /// An empty scratch whose resizes run at `dispatch`. Errors when the CPU cannot run it.
+    ///
+    /// ```
+    /// use terrain_core::convert::{ResizeScratch, resize_area_with};
+    /// use terrain_core::frame::GrayImage;
+    /// use terrain_core::simd::Dispatch;
+    /// let src = GrayImage::filled(64, 48, 7)?;
+    /// let mut dst = GrayImage::new(20, 15)?;
+    /// let mut scratch = ResizeScratch::with_dispatch(Dispatch::Scalar)?;
+    /// resize_area_with(src.view(), &mut dst, &mut scratch)?;
+    /// assert!(dst.as_raw().iter().all(|&p| p == 7));
+    /// # Ok::<(), terrain_core::Error>(())
+    /// ```
+    pub fn with_dispatch(dispatch: Dispatch) -> Result<Self> {
+        dispatch.resolve()?;
+        Ok(ResizeScratch {
+            dispatch,
+            ..ResizeScratch::default()
+        })
+    }
+
+    /// The dispatch level the scratch asks for.
+    pub fn dispatch(&self) -> Dispatch {
+        self.dispatch
+    }
+
+    /// Makes the scratch's resizes run at `dispatch`. Errors (and keeps the old level) when
+    /// the CPU cannot run it.
+    pub fn set_dispatch(&mut self, dispatch: Dispatch) -> Result<()> {
+        dispatch.resolve()?;
+        self.dispatch = dispatch;
+        Ok(())
+    }
+
     /// Makes the weight tables for `sw x sh -> dw x dh` unless they are already made.
     fn prepare(&mut self, sw: usize, sh: usize, dw: usize, dh: usize) {
         if self.sizes == (sw, sh, dw, dh) && !self.x_first.is_empty() {
@@ -227,6 +361,20 @@ impl ResizeScratch {
             }
         }
         self.taps = taps_in_row;
+        self.taps_pad = if taps_in_row <= 4 {
+            4
+        } else {
+            taps_in_row.next_multiple_of(8)
+        };
+        self.x_weights_pad.clear();
+        self.x_weights_pad.resize(dw * self.taps_pad, 0);
+        for (w8, w) in self
+            .x_weights_pad
+            .chunks_exact_mut(self.taps_pad)
+            .zip(self.x_weights.chunks_exact(taps_in_row))
+        {
+            w8[..taps_in_row].copy_from_slice(w);
+        }
         self.y_span.clear();
         self.y_weights.clear();
         for oy in 0..dhu {
@@ -237,20 +385,83 @@ impl ResizeScratch {
             }
             self.y_span.push((y0 as usize, at, self.y_weights.len()));
         }
+        let rows_fit = self.y_weights.iter().all(|&w| w <= i16::MAX as u32);
+        self.simd_plan = magic_divisor(swu * shu).filter(|_| rows_fit);
+        let g = gcd(shu, dhu);
+        self.y_weights_narrow.clear();
+        self.narrow = None;
+        if self.y_weights.iter().all(|&w| w as u64 / g <= 64) && shu / g <= 257 {
+            let d = swu * shu / g;
+            if let Some(magic) = magic_divisor(d) {
+                self.y_weights_narrow
+                    .extend(self.y_weights.iter().map(|&w| (w as u64 / g) as u8));
+                self.narrow = Some((d, magic));
+            }
+        }
+        self.taps16 = 0;
+        self.x_weights16.clear();
+        if self.narrow.is_some()
+            && 255 * (shu / g) <= i16::MAX as u64
+            && taps_in_row <= 16
+            && self.x_weights.iter().all(|&w| w <= i16::MAX as u32)
+        {
+            self.taps16 = if taps_in_row <= 8 { 8 } else { 16 };
+            self.x_weights16.resize(dw * self.taps16, 0);
+            for (w16, w) in self
+                .x_weights16
+                .chunks_exact_mut(self.taps16)
+                .zip(self.x_weights.chunks_exact(taps_in_row))
+            {
+                for (a, &b) in w16.iter_mut().zip(w) {
+                    *a = b as i16;
+                }
+            }
+        }
         self.sizes = (sw, sh, dw, dh);
     }
 }
 
+/// The greatest common divisor (`gcd(0, b) == b`).
+fn gcd(mut a: u64, mut b: u64) -> u64 {
+    while a != 0 {
+        (a, b) = (b % a, a);
+    }
+    b
+}
+
+/// `(m, k)` with `floor(n / d) == (n * m) >> k` for every numerator `n <= 255 d + d / 2` of a
+/// resize (a sum of pixels times weights plus half the divisor), `m < 2^32` and `n * m < 2^64`;
+/// `None` when no such pair exists (sources of 2^23 pixels and more).
+///
+/// With `m = ceil(2^k / d) = (2^k + e) / d`, `0 <= e < d`, and `n = q d + r`:
+/// `n m / 2^k = q + (r + n e / 2^k) / d`, and `n e < 2^k` (so `r + n e / 2^k < d`) because
+/// `2^k > n_max (d - 1)`.
+fn magic_divisor(d: u64) -> Option<(u64, u32)> {
+    let n_max = d.checked_mul(255)?.checked_add(d / 2)?;
+    if n_max > u32::MAX as u64 {
+        return None;
+    }
+    let bound = n_max as u128 * (d as u128 - 1);
+    let k = 128 - bound.leading_zeros();
+    let m = (1u128 << k).div_ceil(d as u128);
+    (m <= u32::MAX as u128 && n_max as u128 * m <= u64::MAX as u128).then_some((m as u64, k))
+}
+
 /// [`resize_area`] with its weight tables and buffers in `scratch` (same result, no
-/// allocation once the scratch has seen the sizes). Two passes per output row: the source rows
-/// under it are summed column by column with their vertical weights, then each output pixel
-/// takes its horizontal taps of those sums. 32-bit sums while `255 * src_w * src_h` fits, 64-bit
-/// beyond.
+/// allocation once the scratch has seen the sizes), at the scratch's dispatch level. Two passes
+/// per output row: the source rows under it are summed column by column with their vertical
+/// weights, then each output pixel takes its horizontal taps of those sums. 32-bit sums while
+/// `255 * src_w * src_h` fits, 64-bit beyond. The AVX2 path (AVX2 and AVX-512 levels) sums two
+/// source rows per instruction over 32 or 64 columns (16-bit sums when the row weights, divided
+/// by `gcd(src_h, dst_h)`, are small), and 8 output pixels at a time, dividing by a multiply
+/// and a shift (and copies the rows when the sizes are equal); it gives the same bytes as the
+/// portable path.
 pub fn resize_area_with(
     src: GrayView<'_>,
     dst: &mut GrayImage,
     scratch: &mut ResizeScratch,
 ) -> Result<()> {
+    let level = scratch.dispatch.resolve()?;
     let (sw, sh) = (src.width() as u64, src.height() as u64);
     let (dw, dh) = (dst.width() as u64, dst.height() as u64);
     // Coordinates stay below `sw * dw` and `sh * dh`, sums below `255 * sw * sh`: refuse
@@ -273,6 +484,48 @@ pub fn resize_area_with(
     }
     let denom = sw * sh;
     scratch.prepare(sw as usize, sh as usize, dw as usize, dh as usize);
+    #[cfg(target_arch = "x86_64")]
+    if use_avx2(level) && (sw, sh) == (dw, dh) {
+        // Every output pixel is one source pixel with weight 1: the average is the pixel.
+        for (y, out) in dst.rows_mut().enumerate() {
+            out.copy_from_slice(src.row(y));
+        }
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if use_avx2(level) && (scratch.simd_plan.is_some() || scratch.narrow.is_some()) {
+        let mut cols = std::mem::take(&mut scratch.cols32);
+        cols.clear();
+        cols.resize(sw as usize + scratch.taps_pad, 0);
+        let mut cols16 = std::mem::take(&mut scratch.cols16);
+        cols16.clear();
+        cols16.resize(sw as usize + scratch.taps16, 0);
+        let plan = x86::Plan {
+            y_span: &scratch.y_span,
+            y_weights: &scratch.y_weights,
+            x_first: &scratch.x_first,
+            x_weights: &scratch.x_weights,
+            taps: scratch.taps,
+            x_weights_pad: &scratch.x_weights_pad,
+            taps_pad: scratch.taps_pad,
+            denom,
+            magic: scratch.simd_plan,
+            narrow: scratch
+                .narrow
+                .map(|(d, m)| (scratch.y_weights_narrow.as_slice(), d, m)),
+            x_weights16: &scratch.x_weights16,
+            taps16: scratch.taps16,
+        };
+        // SAFETY: `use_avx2` checked that this CPU runs AVX2; `cols` and `cols16` are padded
+        // as required.
+        let done = unsafe { x86::resize_rows(src, dst, &plan, &mut cols, &mut cols16) };
+        scratch.cols32 = cols;
+        scratch.cols16 = cols16;
+        if done {
+            return Ok(());
+        }
+    }
+    let _ = level;
     if denom * 255 <= u32::MAX as u64 {
         resize_rows::<u32>(src, dst, scratch, denom);
     } else {
@@ -312,37 +565,62 @@ impl Sum for u64 {
     }
 }
 
+/// The portable vertical pass: `cols[x]` is the sum over the source rows `y0..` of their
+/// pixel `x` times the row's weight in `wts`.
+fn vertical_scalar<T: Sum>(src: GrayView<'_>, y0: usize, wts: &[u32], cols: &mut [T]) {
+    cols.fill(T::default());
+    for (iy, &wy) in (y0..).zip(wts) {
+        let wy = T::of(wy);
+        for (c, &p) in cols.iter_mut().zip(src.row(iy)) {
+            *c = *c + T::of(p as u32) * wy;
+        }
+    }
+}
+
+/// The portable horizontal pass: each output pixel is its `taps` weighted column sums,
+/// divided by `denom` rounding half up.
+fn horizontal_scalar<T: Sum>(
+    cols: &[T],
+    out: &mut [u8],
+    x_first: &[usize],
+    x_weights: &[u32],
+    taps: usize,
+    denom: u64,
+) {
+    let half = denom / 2;
+    for ((o, &first), weights) in out
+        .iter_mut()
+        .zip(x_first)
+        .zip(x_weights.chunks_exact(taps))
+    {
+        let mut a = T::default();
+        for (&c, &w) in cols[first..first + taps].iter().zip(weights) {
+            a = a + c * T::of(w);
+        }
+        *o = ((a.wide() + half) / denom) as u8;
+    }
+}
+
 fn resize_rows<T: Sum>(
     src: GrayView<'_>,
     dst: &mut GrayImage,
     scratch: &mut ResizeScratch,
     denom: u64,
 ) {
-    let half = denom / 2;
     let sw = src.width();
     let mut cols = std::mem::take(T::cols(scratch));
     cols.clear();
     cols.resize(sw, T::default());
-    let taps = scratch.taps;
     for (out, &(y0, wa, wb)) in dst.rows_mut().zip(&scratch.y_span) {
-        cols.fill(T::default());
-        for (iy, &wy) in (y0..).zip(&scratch.y_weights[wa..wb]) {
-            let wy = T::of(wy);
-            for (c, &p) in cols.iter_mut().zip(src.row(iy)) {
-                *c = *c + T::of(p as u32) * wy;
-            }
-        }
-        for ((o, &first), weights) in out
-            .iter_mut()
-            .zip(&scratch.x_first)
-            .zip(scratch.x_weights.chunks_exact(taps))
-        {
-            let mut a = T::default();
-            for (&c, &w) in cols[first..first + taps].iter().zip(weights) {
-                a = a + c * T::of(w);
-            }
-            *o = ((a.wide() + half) / denom) as u8;
-        }
+        vertical_scalar(src, y0, &scratch.y_weights[wa..wb], &mut cols);
+        horizontal_scalar(
+            &cols,
+            out,
+            &scratch.x_first,
+            &scratch.x_weights,
+            scratch.taps,
+            denom,
+        );
     }
     *T::cols(scratch) = cols;
 }

@@ -1,0 +1,699 @@
+//! AVX2 kernels of the grey conversions and of the area resize (x86-64). The entry points are
+//! `unsafe` because they need AVX2; the resize's inner kernels also take raw offsets that
+//! `resize_rows` checks once per call (their `# Safety` sections). Every load and store stays
+//! inside the buffers (full blocks, the last block moved back to end at the row's end, scalar
+//! below a block). The arithmetic is exact integer arithmetic, so the bytes are the scalar
+//! path's. The AVX-512 dispatch level runs these kernels too (every AVX-512 CPU has AVX2): no
+//! AVX-512 code was added, as none of it could be run on the machine this was written on.
+
+use super::{PixelFormat, horizontal_scalar, vertical_scalar};
+use crate::frame::{GrayImage, GrayView};
+use std::arch::x86_64::*;
+
+/// The BT.601 weights of the module docs (14-bit fixed point).
+const WR: i32 = 4899;
+const WG: i32 = 9617;
+const WB: i32 = 1868;
+
+/// `pshufb` masks for 8 packed 3-byte pixels loaded as bytes `0..16` (lane 0, pixels 0-3 at
+/// bytes 0-11) and `8..24` (lane 1, pixels 4-7 at bytes 4-15): each pixel becomes the 16-bit
+/// words `(channel a, channel b)` (`b == 3`: a zero word).
+const fn mask3(a: usize, b: usize) -> [u8; 32] {
+    let mut m = [0x80u8; 32];
+    let mut i = 0;
+    while i < 8 {
+        let (lane, j) = (i / 4, i % 4);
+        let base = lane * 4 + 3 * j;
+        let at = lane * 16 + 4 * j;
+        m[at] = (base + a) as u8;
+        if b < 3 {
+            m[at + 2] = (base + b) as u8;
+        }
+        i += 1;
+    }
+    m
+}
+
+const MASK3_02: [u8; 32] = mask3(0, 2);
+const MASK3_1: [u8; 32] = mask3(1, 3);
+
+/// The luma of 8 pixels (32-bit lanes, each <= 255) from the words `(c0, c2)` and `(c1, _)`
+/// of each pixel, with the weights `w02` and `w1` of those words.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn luma8(c02: __m256i, c1: __m256i, w02: __m256i, w1: __m256i) -> __m256i {
+    let s = _mm256_add_epi32(_mm256_madd_epi16(c02, w02), _mm256_madd_epi16(c1, w1));
+    _mm256_srli_epi32::<14>(_mm256_add_epi32(s, _mm256_set1_epi32(8192)))
+}
+
+/// Packs 4 vectors of 8 luma values (pixels 0-7, 8-15, 16-23, 24-31) to 32 bytes in order.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn pack32(y: [__m256i; 4]) -> __m256i {
+    let a = _mm256_packus_epi32(y[0], y[1]);
+    let b = _mm256_packus_epi32(y[2], y[3]);
+    let p = _mm256_packus_epi16(a, b);
+    _mm256_permutevar8x32_epi32(p, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
+}
+
+/// The weights of the words `(c0, c2)` and `(c1, _)`: red first (RGB) or blue first (BGR).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn weights(red_first: bool) -> (__m256i, __m256i) {
+    let (w0, w2) = if red_first { (WR, WB) } else { (WB, WR) };
+    (_mm256_set1_epi32(w0 | (w2 << 16)), _mm256_set1_epi32(WG))
+}
+
+/// The start of each 32-pixel block of a row of `n >= 32` pixels: `0, 32, ...`, the last one
+/// moved back to `n - 32` (it overlaps the one before and writes the same bytes again).
+#[inline]
+fn block_starts(n: usize) -> impl Iterator<Item = usize> {
+    (0..n).step_by(32).map(move |x| x.min(n - 32))
+}
+
+/// 32 pixels of a 4-byte format: `src` is 128 bytes, `dst` 32.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn gray4_block(src: &[u8; 128], dst: &mut [u8; 32], w02: __m256i, w1: __m256i) {
+    let low = _mm256_set1_epi32(0x00FF_00FF);
+    let mut y = [_mm256_setzero_si256(); 4];
+    for (i, yi) in y.iter_mut().enumerate() {
+        // SAFETY: bytes `32 i .. 32 i + 32` of the 128 in `src`.
+        let v = unsafe { _mm256_loadu_si256(src.as_ptr().add(32 * i).cast()) };
+        *yi = luma8(_mm256_and_si256(v, low), _mm256_srli_epi16::<8>(v), w02, w1);
+    }
+    // SAFETY: `dst` is 32 writable bytes.
+    unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast(), pack32(y)) };
+}
+
+/// 32 pixels of a 3-byte format: `src` is 96 bytes, `dst` 32.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn gray3_block(src: &[u8; 96], dst: &mut [u8; 32], w02: __m256i, w1: __m256i) {
+    // SAFETY: the masks are 32-byte constants.
+    let (m02, m1) = unsafe {
+        (
+            _mm256_loadu_si256(MASK3_02.as_ptr().cast()),
+            _mm256_loadu_si256(MASK3_1.as_ptr().cast()),
+        )
+    };
+    let mut y = [_mm256_setzero_si256(); 4];
+    for (i, yi) in y.iter_mut().enumerate() {
+        // SAFETY: bytes `24 i .. 24 i + 16` and `24 i + 8 .. 24 i + 24` of the 96 in `src`.
+        let (lo, hi) = unsafe {
+            let p = src.as_ptr().add(24 * i);
+            (_mm_loadu_si128(p.cast()), _mm_loadu_si128(p.add(8).cast()))
+        };
+        let v = _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi);
+        *yi = luma8(
+            _mm256_shuffle_epi8(v, m02),
+            _mm256_shuffle_epi8(v, m1),
+            w02,
+            w1,
+        );
+    }
+    // SAFETY: `dst` is 32 writable bytes.
+    unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast(), pack32(y)) };
+}
+
+/// 32 YUYV pixels: the even bytes of the 64 of `src`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn yuyv_block(src: &[u8; 64], dst: &mut [u8; 32]) {
+    let low = _mm256_set1_epi16(0x00FF);
+    // SAFETY: the two halves of the 64 bytes of `src`.
+    let (a, b) = unsafe {
+        (
+            _mm256_loadu_si256(src.as_ptr().cast()),
+            _mm256_loadu_si256(src.as_ptr().add(32).cast()),
+        )
+    };
+    let p = _mm256_packus_epi16(_mm256_and_si256(a, low), _mm256_and_si256(b, low));
+    let p = _mm256_permute4x64_epi64::<0b11_01_10_00>(p);
+    // SAFETY: `dst` is 32 writable bytes.
+    unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast(), p) };
+}
+
+/// Converts the row `src` of `format` pixels into `dst` (`dst.len()` pixels; `src` holds at
+/// least that many). Rows shorter than 32 pixels take the scalar path.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn gray_row(format: PixelFormat, src: &[u8], dst: &mut [u8]) {
+    let n = dst.len();
+    if n < 32 {
+        return super::scalar_row(format, src, dst);
+    }
+    match format {
+        PixelFormat::Rgb8 | PixelFormat::Bgr8 => {
+            let (w02, w1) = weights(format == PixelFormat::Rgb8);
+            for x in block_starts(n) {
+                let s = src[3 * x..3 * x + 96].try_into().unwrap();
+                gray3_block(s, (&mut dst[x..x + 32]).try_into().unwrap(), w02, w1);
+            }
+        }
+        PixelFormat::Rgba8 | PixelFormat::Bgra8 => {
+            let (w02, w1) = weights(format == PixelFormat::Rgba8);
+            for x in block_starts(n) {
+                let s = src[4 * x..4 * x + 128].try_into().unwrap();
+                gray4_block(s, (&mut dst[x..x + 32]).try_into().unwrap(), w02, w1);
+            }
+        }
+        PixelFormat::Yuyv => {
+            for x in block_starts(n) {
+                let s = src[2 * x..2 * x + 64].try_into().unwrap();
+                yuyv_block(s, (&mut dst[x..x + 32]).try_into().unwrap());
+            }
+        }
+    }
+}
+
+/// The tables of one resize, borrowed from the scratch (see `ResizeScratch`).
+pub(super) struct Plan<'a> {
+    pub(super) y_span: &'a [(usize, usize, usize)],
+    pub(super) y_weights: &'a [u32],
+    pub(super) x_first: &'a [usize],
+    pub(super) x_weights: &'a [u32],
+    pub(super) taps: usize,
+    /// `taps` rounded up to 4 (when at most 4) or to a multiple of 8; the weights zero-padded
+    /// to it.
+    pub(super) x_weights_pad: &'a [u32],
+    pub(super) taps_pad: usize,
+    pub(super) denom: u64,
+    /// `floor(n / denom) == (n * m) >> k` for every numerator `n` of this resize, when such a
+    /// pair exists and every row weight fits `i16` (the 32-bit row sums need both).
+    pub(super) magic: Option<(u64, u32)>,
+    /// The row weights divided by `gcd(src_h, dst_h)` (each <= 64, an output row's sum <= 257),
+    /// with the divisor and multiply-shift they go with (see `ResizeScratch`).
+    pub(super) narrow: Option<(&'a [u8], u64, (u64, u32))>,
+    /// With `narrow`: the column weights as `i16`, `taps16` (8 or 16; 0: none) per column,
+    /// for 16-bit column sums.
+    pub(super) x_weights16: &'a [i16],
+    pub(super) taps16: usize,
+}
+
+/// [`vertical_strip`] with the reduced 8-bit row weights `wts` (each <= 64, their sum <= 257):
+/// two rows per `maddubs` into 16-bit sums (no overflow: a pair gives at most 255 * 128, a
+/// column at most 255 * 257). Returns per 32 columns the sums of columns 0-7 | 16-23 and
+/// 8-15 | 24-31.
+///
+/// # Safety
+/// As for [`vertical_strip`].
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn narrow_sums<const V: usize>(
+    src: GrayView<'_>,
+    y0: usize,
+    wts: &[u8],
+    at: usize,
+) -> [[__m256i; 2]; V] {
+    let zero = _mm256_setzero_si256();
+    let stride = src.stride();
+    // SAFETY: row `y0`, column `at` is inside the buffer (the caller's guarantee).
+    let mut p = unsafe { src.as_bytes().as_ptr().add(y0 * stride + at) };
+    let mut acc = [[zero; 2]; V];
+    for pair in wts.chunks(2) {
+        let (wb, two) = match pair {
+            [_, wb] => (*wb, true),
+            _ => (0, false),
+        };
+        let w = _mm256_set1_epi16(i16::from_le_bytes([pair[0], wb]));
+        for (v, acc) in acc.iter_mut().enumerate() {
+            // SAFETY: `p` points at a row of the pair, 32 V columns readable from `at`; the
+            // second row is read only when there is one.
+            let (a, b) = unsafe {
+                let q = p.add(32 * v);
+                let a = _mm256_loadu_si256(q.cast());
+                let b = if two {
+                    _mm256_loadu_si256(q.add(stride).cast())
+                } else {
+                    zero
+                };
+                (a, b)
+            };
+            // Bytes a0 b0 a1 b1 ... times (wa, wb): wa * a + wb * b per column, 16 bits.
+            let lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(a, b), w);
+            let hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(a, b), w);
+            acc[0] = _mm256_add_epi16(acc[0], lo);
+            acc[1] = _mm256_add_epi16(acc[1], hi);
+        }
+        if two {
+            p = p.wrapping_add(2 * stride);
+        }
+    }
+    acc
+}
+
+/// [`narrow_sums`] widened to 32 bits into `cols` (`32 V` long).
+///
+/// # Safety
+/// As for [`vertical_strip`].
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn vertical_strip_narrow<const V: usize>(
+    src: GrayView<'_>,
+    y0: usize,
+    wts: &[u8],
+    at: usize,
+    cols: &mut [u32],
+) {
+    // SAFETY: the caller's guarantee.
+    let acc = unsafe { narrow_sums::<V>(src, y0, wts, at) };
+    for (v, acc) in acc.iter().enumerate() {
+        let ordered = [
+            _mm256_cvtepu16_epi32(_mm256_castsi256_si128(acc[0])),
+            _mm256_cvtepu16_epi32(_mm256_castsi256_si128(acc[1])),
+            _mm256_cvtepu16_epi32(_mm256_extracti128_si256::<1>(acc[0])),
+            _mm256_cvtepu16_epi32(_mm256_extracti128_si256::<1>(acc[1])),
+        ];
+        let out: &mut [u32; 32] = (&mut cols[32 * v..32 * v + 32]).try_into().unwrap();
+        for (i, o) in ordered.into_iter().enumerate() {
+            // SAFETY: columns `8 i .. 8 i + 8` of the 32 in `out`.
+            unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(8 * i).cast(), o) };
+        }
+    }
+}
+
+/// [`narrow_sums`] as 16 bits into `cols` (`32 V` long).
+///
+/// # Safety
+/// As for [`vertical_strip`].
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn vertical_strip16<const V: usize>(
+    src: GrayView<'_>,
+    y0: usize,
+    wts: &[u8],
+    at: usize,
+    cols: &mut [u16],
+) {
+    // SAFETY: the caller's guarantee.
+    let acc = unsafe { narrow_sums::<V>(src, y0, wts, at) };
+    for (v, acc) in acc.iter().enumerate() {
+        let ordered = [
+            _mm256_permute2x128_si256::<0x20>(acc[0], acc[1]),
+            _mm256_permute2x128_si256::<0x31>(acc[0], acc[1]),
+        ];
+        let out: &mut [u16; 32] = (&mut cols[32 * v..32 * v + 32]).try_into().unwrap();
+        for (i, o) in ordered.into_iter().enumerate() {
+            // SAFETY: columns `16 i .. 16 i + 16` of the 32 in `out`.
+            unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(16 * i).cast(), o) };
+        }
+    }
+}
+
+/// Output pixels `o..o + 8` from 16-bit column sums (each <= `i16::MAX`) and `i16` weights,
+/// `taps16` (8 or 16) per output: `madd` of the taps, then sums, divide, store.
+///
+/// # Safety
+/// `cols[x_first[o + j] .. + taps16]` and `x_weights16[(o + j) * taps16 .. + taps16]` must be
+/// in bounds for `j < 8`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn horizontal16(
+    cols: &[u16],
+    plan: &Plan<'_>,
+    o: usize,
+    out: &mut [u8; 8],
+    div: [__m256i; 3],
+) {
+    let w16 = plan.x_weights16.as_ptr();
+    let s = if plan.taps16 == 8 {
+        let mut v = [_mm256_setzero_si256(); 4];
+        for (j, vj) in v.iter_mut().enumerate() {
+            // SAFETY: in bounds as the caller guarantees (outputs `o + 2j`, `o + 2j + 1`).
+            unsafe {
+                let c0 = cols.as_ptr().add(*plan.x_first.get_unchecked(o + 2 * j));
+                let c1 = cols
+                    .as_ptr()
+                    .add(*plan.x_first.get_unchecked(o + 2 * j + 1));
+                let c = _mm256_inserti128_si256::<1>(
+                    _mm256_castsi128_si256(_mm_loadu_si128(c0.cast())),
+                    _mm_loadu_si128(c1.cast()),
+                );
+                let w = _mm256_loadu_si256(w16.add((o + 2 * j) * 8).cast());
+                *vj = _mm256_madd_epi16(c, w);
+            }
+        }
+        // [o0 o2 o4 o6 | o1 o3 o5 o7] after two rounds of pairwise sums.
+        let h = _mm256_hadd_epi32(_mm256_hadd_epi32(v[0], v[1]), _mm256_hadd_epi32(v[2], v[3]));
+        _mm256_permutevar8x32_epi32(h, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
+    } else {
+        let mut v = [_mm256_setzero_si256(); 8];
+        for (j, vj) in v.iter_mut().enumerate() {
+            // SAFETY: in bounds as the caller guarantees.
+            unsafe {
+                let c = cols.as_ptr().add(*plan.x_first.get_unchecked(o + j));
+                let w = w16.add((o + j) * 16);
+                *vj = _mm256_madd_epi16(_mm256_loadu_si256(c.cast()), _mm256_loadu_si256(w.cast()));
+            }
+        }
+        hsum8(v)
+    };
+    store8(
+        divide8(s, div[0], div[1], _mm256_castsi256_si128(div[2])),
+        out,
+    );
+}
+
+/// The weighted sums of the `32 V` columns `at..` over the source rows `y0..` with the
+/// vertical weights `wts` (each <= `i16::MAX`) into `cols` (`32 V` long), two rows per `madd`.
+///
+/// # Safety
+/// Rows `y0 .. y0 + wts.len()` must be rows of `src`, and `at + 32 V <= src.width()`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn vertical_strip<const V: usize>(
+    src: GrayView<'_>,
+    y0: usize,
+    wts: &[u32],
+    at: usize,
+    cols: &mut [u32],
+) {
+    let zero = _mm256_setzero_si256();
+    let stride = src.stride();
+    // SAFETY: row `y0`, column `at` is inside the buffer (the caller's guarantee).
+    let mut p = unsafe { src.as_bytes().as_ptr().add(y0 * stride + at) };
+    let mut acc = [[zero; 4]; V];
+    for pair in wts.chunks(2) {
+        let (wb, two) = match pair {
+            [_, wb] => (*wb, true),
+            _ => (0, false),
+        };
+        let w = _mm256_set1_epi32((pair[0] | (wb << 16)) as i32);
+        for (v, acc) in acc.iter_mut().enumerate() {
+            // SAFETY: `p` points at a row of the pair, 32 V columns readable from `at`; the
+            // second row is read only when there is one.
+            let (a, b) = unsafe {
+                let q = p.add(32 * v);
+                let a = _mm256_loadu_si256(q.cast());
+                let b = if two {
+                    _mm256_loadu_si256(q.add(stride).cast())
+                } else {
+                    zero
+                };
+                (a, b)
+            };
+            // Bytes a0 b0 a1 b1 ...: as 16-bit words, `madd` gives wa * a + wb * b per column.
+            let lo = _mm256_unpacklo_epi8(a, b);
+            let hi = _mm256_unpackhi_epi8(a, b);
+            let parts = [
+                _mm256_unpacklo_epi8(lo, zero),
+                _mm256_unpackhi_epi8(lo, zero),
+                _mm256_unpacklo_epi8(hi, zero),
+                _mm256_unpackhi_epi8(hi, zero),
+            ];
+            for (s, part) in acc.iter_mut().zip(parts) {
+                *s = _mm256_add_epi32(*s, _mm256_madd_epi16(part, w));
+            }
+        }
+        if two {
+            // SAFETY: stays inside the buffer or one past the rows read (never dereferenced).
+            p = p.wrapping_add(2 * stride);
+        }
+    }
+    for (v, acc) in acc.iter().enumerate() {
+        // acc[0] holds columns 0-3 | 16-19, acc[1] 4-7 | 20-23, acc[2] 8-11 | 24-27,
+        // acc[3] 12-15 | 28-31 (of this 32-column block).
+        let ordered = [
+            _mm256_permute2x128_si256::<0x20>(acc[0], acc[1]),
+            _mm256_permute2x128_si256::<0x20>(acc[2], acc[3]),
+            _mm256_permute2x128_si256::<0x31>(acc[0], acc[1]),
+            _mm256_permute2x128_si256::<0x31>(acc[2], acc[3]),
+        ];
+        let out: &mut [u32; 32] = (&mut cols[32 * v..32 * v + 32]).try_into().unwrap();
+        for (i, o) in ordered.into_iter().enumerate() {
+            // SAFETY: columns `8 i .. 8 i + 8` of the 32 in `out`.
+            unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(8 * i).cast(), o) };
+        }
+    }
+}
+
+/// The horizontal sums of 8 vectors, in order.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hsum8(v: [__m256i; 8]) -> __m256i {
+    let h01 = _mm256_hadd_epi32(v[0], v[1]);
+    let h23 = _mm256_hadd_epi32(v[2], v[3]);
+    let h45 = _mm256_hadd_epi32(v[4], v[5]);
+    let h67 = _mm256_hadd_epi32(v[6], v[7]);
+    let a = _mm256_hadd_epi32(h01, h23);
+    let b = _mm256_hadd_epi32(h45, h67);
+    _mm256_add_epi32(
+        _mm256_permute2x128_si256::<0x20>(a, b),
+        _mm256_permute2x128_si256::<0x31>(a, b),
+    )
+}
+
+/// `floor((s + half) / denom)` of 8 sums by the multiply-shift `magic` (`m < 2^32`).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn divide8(s: __m256i, half: __m256i, m: __m256i, k: __m128i) -> __m256i {
+    let n = _mm256_add_epi32(s, half);
+    let even = _mm256_srl_epi64(_mm256_mul_epu32(n, m), k);
+    let odd = _mm256_srl_epi64(_mm256_mul_epu32(_mm256_srli_epi64::<32>(n), m), k);
+    _mm256_or_si256(even, _mm256_slli_epi64::<32>(odd))
+}
+
+/// Output pixels `o..o + 8` of a row from the column sums `cols`.
+///
+/// # Safety
+/// `cols[x_first[o + j] .. x_first[o + j] + taps_pad]` and
+/// `x_weights_pad[(o + j) * taps_pad .. (o + j + 1) * taps_pad]` must be in bounds for `j < 8`
+/// (`resize_rows` checks it once per call), `taps_pad` a nonzero multiple of 8.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn horizontal8(
+    cols: &[u32],
+    plan: &Plan<'_>,
+    o: usize,
+    out: &mut [u8; 8],
+    div: [__m256i; 3],
+) {
+    let taps_pad = plan.taps_pad;
+    let mut v = [_mm256_setzero_si256(); 8];
+    for (j, vj) in v.iter_mut().enumerate() {
+        // SAFETY: in bounds as the caller guarantees.
+        unsafe {
+            let c = cols.as_ptr().add(*plan.x_first.get_unchecked(o + j));
+            let w = plan.x_weights_pad.as_ptr().add((o + j) * taps_pad);
+            let mut a =
+                _mm256_mullo_epi32(_mm256_loadu_si256(c.cast()), _mm256_loadu_si256(w.cast()));
+            let mut t = 8;
+            while t < taps_pad {
+                let p = _mm256_mullo_epi32(
+                    _mm256_loadu_si256(c.add(t).cast()),
+                    _mm256_loadu_si256(w.add(t).cast()),
+                );
+                a = _mm256_add_epi32(a, p);
+                t += 8;
+            }
+            *vj = a;
+        }
+    }
+    store8(
+        divide8(hsum8(v), div[0], div[1], _mm256_castsi256_si128(div[2])),
+        out,
+    );
+}
+
+/// [`horizontal8`] for at most 4 taps (`taps_pad == 4`): two output pixels per vector.
+///
+/// # Safety
+/// As for [`horizontal8`], with `taps_pad == 4`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn horizontal8_4(
+    cols: &[u32],
+    plan: &Plan<'_>,
+    o: usize,
+    out: &mut [u8; 8],
+    div: [__m256i; 3],
+) {
+    let mut v = [_mm256_setzero_si256(); 4];
+    for (j, vj) in v.iter_mut().enumerate() {
+        // SAFETY: in bounds as the caller guarantees (4 taps of outputs `o + 2j`, `o + 2j + 1`).
+        unsafe {
+            let c0 = cols.as_ptr().add(*plan.x_first.get_unchecked(o + 2 * j));
+            let c1 = cols
+                .as_ptr()
+                .add(*plan.x_first.get_unchecked(o + 2 * j + 1));
+            let c = _mm256_inserti128_si256::<1>(
+                _mm256_castsi128_si256(_mm_loadu_si128(c0.cast())),
+                _mm_loadu_si128(c1.cast()),
+            );
+            let w = _mm256_loadu_si256(plan.x_weights_pad.as_ptr().add((o + 2 * j) * 4).cast());
+            *vj = _mm256_mullo_epi32(c, w);
+        }
+    }
+    // [o0 o2 o4 o6 | o1 o3 o5 o7] after two rounds of pairwise sums.
+    let h = _mm256_hadd_epi32(_mm256_hadd_epi32(v[0], v[1]), _mm256_hadd_epi32(v[2], v[3]));
+    let s = _mm256_permutevar8x32_epi32(h, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
+    store8(
+        divide8(s, div[0], div[1], _mm256_castsi256_si128(div[2])),
+        out,
+    );
+}
+
+/// Stores 8 values <= 255 (32-bit lanes) as 8 bytes.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn store8(q: __m256i, out: &mut [u8; 8]) {
+    let w = _mm256_packus_epi32(q, q);
+    let b = _mm256_packus_epi16(w, w);
+    let r = _mm_unpacklo_epi32(_mm256_castsi256_si128(b), _mm256_extracti128_si256::<1>(b));
+    // SAFETY: `out` is 8 writable bytes.
+    unsafe { _mm_storel_epi64(out.as_mut_ptr().cast(), r) };
+}
+
+/// The area resize with 32-bit sums: per output row, the vertical pass 64 (or 32) columns at a
+/// time (`madd` of two source rows), then 8 output pixels at a time (their taps multiplied 8,
+/// or for 4 taps or fewer two pixels' 4, at a time, summed, divided by a multiply-shift).
+/// Rows narrower than a block take the scalar passes. `cols` must hold
+/// `src.width() + plan.taps_pad` zeros or more, `cols16` `src.width() + plan.taps16`. Returns
+/// `false`, having written nothing, when the tables allow neither 16-bit nor 32-bit row sums
+/// (the caller then takes the scalar path).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn resize_rows(
+    src: GrayView<'_>,
+    dst: &mut GrayImage,
+    plan: &Plan<'_>,
+    cols: &mut [u32],
+    cols16: &mut [u16],
+) -> bool {
+    let (sw, sh) = (src.width(), src.height());
+    let dw = dst.width();
+    let (narrow, denom, magic) = match (plan.narrow, plan.magic) {
+        (Some((w, d, m)), _) if w.len() == plan.y_weights.len() && sw >= 32 => (Some(w), d, m),
+        (_, Some(m)) => (None, plan.denom, m),
+        _ => return false,
+    };
+    let div = [
+        _mm256_set1_epi32((denom / 2) as i32),
+        _mm256_set1_epi64x(magic.0 as i64),
+        _mm256_castsi128_si256(_mm_cvtsi32_si128(magic.1 as i32)),
+    ];
+    let pad = plan.taps_pad;
+    // `x_first` does not decrease: the last output's taps reach the furthest.
+    let in_bounds = (pad == 4 || (pad >= 8 && pad.is_multiple_of(8)))
+        && plan.x_first.len() == dw
+        && plan.x_weights_pad.len() == dw * pad
+        && plan.x_first.windows(2).all(|p| p[0] <= p[1])
+        && plan.x_first.last().is_some_and(|&f| f + pad <= cols.len());
+    let t16 = plan.taps16;
+    let in_bounds16 = (t16 == 8 || t16 == 16)
+        && dw >= 8
+        && plan.x_first.len() == dw
+        && plan.x_weights16.len() == dw * t16
+        && plan.x_first.windows(2).all(|p| p[0] <= p[1])
+        && plan
+            .x_first
+            .last()
+            .is_some_and(|&f| f + t16 <= cols16.len());
+    if let Some(narrow) = narrow.filter(|_| in_bounds16) {
+        for (out, &(y0, wa, wb)) in dst.rows_mut().zip(plan.y_span) {
+            let wts = &narrow[wa..wb];
+            assert!(
+                y0 + wts.len() <= sh,
+                "the row tables cover rows of the source"
+            );
+            let mut at = 0;
+            while at < sw {
+                if at + 64 <= sw {
+                    // SAFETY: rows `y0 .. y0 + wts.len()` exist, columns `at .. at + 64` too.
+                    unsafe { vertical_strip16::<2>(src, y0, wts, at, &mut cols16[at..at + 64]) };
+                    at += 64;
+                } else {
+                    let at32 = at.min(sw - 32);
+                    let c = &mut cols16[at32..at32 + 32];
+                    // SAFETY: as above, columns `at32 .. at32 + 32`.
+                    unsafe { vertical_strip16::<1>(src, y0, wts, at32, c) };
+                    at = at32 + 32;
+                }
+            }
+            let mut o = 0;
+            while o < dw {
+                let at = o.min(dw - 8);
+                let o8: &mut [u8; 8] = (&mut out[at..at + 8]).try_into().unwrap();
+                // SAFETY: `in_bounds16`: every output's taps inside `cols16` and the table.
+                unsafe { horizontal16(cols16, plan, at, o8, div) };
+                o += 8;
+            }
+        }
+        return true;
+    }
+    for (out, &(y0, wa, wb)) in dst.rows_mut().zip(plan.y_span) {
+        let wts = &plan.y_weights[wa..wb];
+        if let Some(narrow) = narrow.filter(|_| y0 + wts.len() <= sh) {
+            let wts = &narrow[wa..wb];
+            let mut at = 0;
+            while at < sw {
+                if at + 64 <= sw {
+                    // SAFETY: rows `y0 .. y0 + wts.len()` exist, columns `at .. at + 64` too.
+                    unsafe { vertical_strip_narrow::<2>(src, y0, wts, at, &mut cols[at..at + 64]) };
+                    at += 64;
+                } else {
+                    let at32 = at.min(sw - 32);
+                    let c = &mut cols[at32..at32 + 32];
+                    // SAFETY: as above, columns `at32 .. at32 + 32`.
+                    unsafe { vertical_strip_narrow::<1>(src, y0, wts, at32, c) };
+                    at = at32 + 32;
+                }
+            }
+        } else if narrow.is_none() && sw >= 32 && y0 + wts.len() <= sh {
+            let mut at = 0;
+            while at < sw {
+                if at + 64 <= sw {
+                    // SAFETY: rows `y0 .. y0 + wts.len()` exist, columns `at .. at + 64` too.
+                    unsafe { vertical_strip::<2>(src, y0, wts, at, &mut cols[at..at + 64]) };
+                    at += 64;
+                } else {
+                    let at32 = at.min(sw - 32);
+                    // SAFETY: as above, columns `at32 .. at32 + 32`.
+                    unsafe { vertical_strip::<1>(src, y0, wts, at32, &mut cols[at32..at32 + 32]) };
+                    at = at32 + 32;
+                }
+            }
+        } else if let Some(narrow) = narrow {
+            // Never taken (the tables cover only rows of `src`); kept exact all the same.
+            cols[..sw].fill(0);
+            for (iy, &w) in (y0..).zip(&narrow[wa..wb]) {
+                for (c, &p) in cols[..sw].iter_mut().zip(src.row(iy)) {
+                    *c += p as u32 * w as u32;
+                }
+            }
+        } else {
+            vertical_scalar(src, y0, wts, &mut cols[..sw]);
+        }
+        if dw >= 8 && in_bounds {
+            let mut o = 0;
+            while o < dw {
+                let at = o.min(dw - 8);
+                let o8: &mut [u8; 8] = (&mut out[at..at + 8]).try_into().unwrap();
+                // SAFETY: `in_bounds`: every output's taps inside `cols` and the table.
+                unsafe {
+                    if pad == 4 {
+                        horizontal8_4(cols, plan, at, o8, div)
+                    } else {
+                        horizontal8(cols, plan, at, o8, div)
+                    }
+                };
+                o += 8;
+            }
+        } else {
+            horizontal_scalar(
+                &cols[..sw],
+                out,
+                plan.x_first,
+                plan.x_weights,
+                plan.taps,
+                denom,
+            );
+        }
+    }
+    true
+}

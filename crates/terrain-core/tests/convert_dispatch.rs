@@ -1,0 +1,301 @@
+//! The colour conversions and the area resize at every dispatch level (forced scalar
+//! included) against the naive reference and against each other, over widths around the SIMD
+//! block sizes (tails), strides, odd sizes and random contents.
+
+mod reference;
+
+use proptest::prelude::*;
+use reference::{Img, Style};
+use terrain_core::convert::{
+    PixelFormat, ResizeScratch, resize_area_with, to_gray, to_gray_dispatch,
+};
+use terrain_core::frame::{GrayImage, GrayView};
+use terrain_core::simd::Dispatch;
+
+const FORMATS: [PixelFormat; 5] = [
+    PixelFormat::Rgb8,
+    PixelFormat::Bgr8,
+    PixelFormat::Rgba8,
+    PixelFormat::Bgra8,
+    PixelFormat::Yuyv,
+];
+
+/// Every level this CPU runs, and `Auto`.
+fn levels() -> Vec<Dispatch> {
+    let mut v: Vec<Dispatch> = Dispatch::available().collect();
+    v.push(Dispatch::Auto);
+    v
+}
+
+fn img_of(g: &GrayImage) -> Img {
+    Img {
+        w: g.width(),
+        h: g.height(),
+        px: g.as_raw().to_vec(),
+    }
+}
+
+/// Widths biased towards the block sizes of the kernels (8 and 32 pixels).
+fn width(max: usize) -> impl Strategy<Value = usize> {
+    prop_oneof![
+        1..=max,
+        prop::sample::select(vec![
+            1usize, 2, 7, 8, 9, 30, 31, 32, 33, 34, 63, 64, 65, 95, 96, 97, 127, 128, 129, 200,
+        ])
+        .prop_map(move |s| s.min(max)),
+    ]
+}
+
+fn style() -> impl Strategy<Value = Style> {
+    prop_oneof![
+        Just(Style::Noise),
+        Just(Style::Palette),
+        Just(Style::Terrain),
+        (0u8..=8).prop_map(|density| Style::Binary { density }),
+    ]
+}
+
+/// A colour source: random bytes, or bytes all 0 or all 255 (the extremes of the sums).
+fn colour_source(len: usize, kind: u8, seed: u64) -> Vec<u8> {
+    let mut rng = reference::Prng(seed);
+    (0..len)
+        .map(|_| match kind {
+            0 => 0,
+            1 => 255,
+            2 => [0, 255][(rng.next() & 1) as usize],
+            _ => rng.byte(),
+        })
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn to_gray_every_level_matches_reference(
+        w in width(200), h in 1usize..=6, pad in prop_oneof![Just(0usize), 0usize..70],
+        f in 0usize..5, kind in 0u8..6, extra in 0usize..3, seed: u64,
+    ) {
+        let format = FORMATS[f];
+        let w = if format == PixelFormat::Yuyv { (w + 1) & !1 } else { w };
+        let row = w * format.bytes_per_pixel();
+        let stride = row + pad;
+        // `extra` bytes past the last row: nothing may read them into the result.
+        let src = colour_source((h - 1) * stride + row + extra, kind, seed);
+        let want = reference::to_gray(&src, w, h, stride, f as u8);
+        for level in levels() {
+            let mut dst = GrayImage::filled(w, h, 0x5A).unwrap();
+            to_gray_dispatch(&src, w, h, stride, format, &mut dst, level).unwrap();
+            prop_assert_eq!(&img_of(&dst), &want, "{:?} at {}", format, level);
+        }
+        let mut dst = GrayImage::new(w, h).unwrap();
+        to_gray(&src, w, h, stride, format, &mut dst).unwrap();
+        prop_assert_eq!(&img_of(&dst), &want);
+    }
+
+    #[test]
+    fn resize_every_level_matches_reference(
+        w in width(64), h in 1usize..=40, pad in 0usize..40, style in style(),
+        dw in width(72), dh in 1usize..=44, seed: u64,
+    ) {
+        let stride = w + pad;
+        let data = reference::make_frame(w, h, stride, style, seed);
+        let view = GrayView::new(&data, w, h, stride).unwrap();
+        let want = reference::resize_area(&reference::unpack(&data, w, h, stride), dw, dh);
+        for level in levels() {
+            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+            resize_area_with(view, &mut dst, &mut scratch).unwrap();
+            prop_assert_eq!(&img_of(&dst), &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
+        }
+    }
+
+    /// Larger frames (the naive reference is too slow there): every level equals the forced
+    /// scalar path, which the test above holds to the reference.
+    #[test]
+    fn resize_large_every_level_matches_scalar(
+        w in 32usize..=700, h in 1usize..=300, pad in 0usize..40, style in style(),
+        dw in 1usize..=240, dh in 1usize..=220, seed: u64,
+    ) {
+        let stride = w + pad;
+        let data = reference::make_frame(w, h, stride, style, seed);
+        let view = GrayView::new(&data, w, h, stride).unwrap();
+        let mut want = GrayImage::new(dw, dh).unwrap();
+        let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+        resize_area_with(view, &mut want, &mut scalar).unwrap();
+        for level in levels() {
+            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+            resize_area_with(view, &mut dst, &mut scratch).unwrap();
+            prop_assert_eq!(&dst, &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
+        }
+    }
+}
+
+/// Flat frames of every level from 0 to 255 (the largest sums: 255 everywhere) resize to
+/// themselves at every level, for downscales, upscales and identities.
+#[test]
+fn flat_frames_resize_to_themselves() {
+    for &(w, h, dw, dh) in &[
+        (640, 480, 200, 150),
+        (1920, 1080, 200, 150),
+        (333, 77, 123, 45),
+        (64, 40, 64, 40),
+        (40, 33, 97, 70),
+    ] {
+        for v in [0u8, 1, 127, 128, 254, 255] {
+            let src = GrayImage::filled(w, h, v).unwrap();
+            for level in levels() {
+                let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+                let mut dst = GrayImage::new(dw, dh).unwrap();
+                resize_area_with(src.view(), &mut dst, &mut scratch).unwrap();
+                assert!(
+                    dst.as_raw().iter().all(|&p| p == v),
+                    "{w}x{h} of {v} -> {dw}x{dh} at {level}"
+                );
+            }
+        }
+    }
+}
+
+/// A 1080p frame to 200x150 and to an arbitrary size, on stripes that put many sums exactly
+/// half-way between two grey levels: every level equals the scalar path.
+#[test]
+fn full_hd_resizes_agree() {
+    let (w, h) = (1920, 1080);
+    let mut rng = reference::Prng(11);
+    let frames = [
+        GrayImage::from_vec(
+            w,
+            h,
+            (0..w * h).map(|i| [0, 255][(i / w + i % w) % 2]).collect(),
+        )
+        .unwrap(),
+        GrayImage::from_vec(w, h, (0..w * h).map(|_| rng.byte()).collect()).unwrap(),
+    ];
+    for frame in &frames {
+        for (dw, dh) in [(200, 150), (710, 400), (1920, 1080), (64, 9)] {
+            let mut want = GrayImage::new(dw, dh).unwrap();
+            let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+            resize_area_with(frame.view(), &mut want, &mut scalar).unwrap();
+            for level in levels() {
+                let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+                let mut dst = GrayImage::new(dw, dh).unwrap();
+                resize_area_with(frame.view(), &mut dst, &mut scratch).unwrap();
+                assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}");
+            }
+        }
+    }
+}
+
+/// Sizes that take each of the AVX2 resize paths: 16-bit column sums (small reduced row
+/// weights, at most 16 taps), 16-bit row sums widened to 32 bits (more taps, or reduced output
+/// rows over 128 units), and 32-bit row sums (reduced row weights over 64, or output rows over
+/// 257 units); every level equals the scalar path.
+#[test]
+fn every_resize_path_agrees() {
+    let mut rng = reference::Prng(23);
+    for &(w, h, dw, dh) in &[
+        (640, 480, 200, 150), // 16-bit sums
+        (700, 40, 20, 10),    // 36 taps: 16-bit rows, 32-bit columns
+        (300, 131, 77, 50),   // 131 units per output row: widened
+        (100, 263, 40, 100),  // 263 units per output row: 32-bit rows
+        (333, 200, 120, 199), // row weights up to 199: 32-bit rows
+        (97, 50, 300, 170),   // enlarging
+        (33, 300, 8, 7),      // narrow frames: one 32-column block
+        (31, 20, 9, 7),       // narrower than a block: scalar passes
+    ] {
+        let pad = rng.below(5) as usize;
+        let data: Vec<u8> = (0..(w + pad) * h).map(|_| rng.byte()).collect();
+        let view = GrayView::new(&data, w, h, w + pad).unwrap();
+        let mut want = GrayImage::new(dw, dh).unwrap();
+        let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+        resize_area_with(view, &mut want, &mut scalar).unwrap();
+        if w * h * dw * dh <= 5_000_000 {
+            let reference =
+                reference::resize_area(&reference::unpack(&data, w, h, w + pad), dw, dh);
+            assert_eq!(img_of(&want), reference, "{w}x{h} -> {dw}x{dh}");
+        }
+        for level in levels() {
+            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+            let mut dst = GrayImage::new(dw, dh).unwrap();
+            resize_area_with(view, &mut dst, &mut scratch).unwrap();
+            assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}");
+        }
+    }
+}
+
+/// A source too large for 32-bit sums of the plain weights (6000x3000: the scalar path sums in
+/// 64 bits) still resizes exactly at every level, random and all-255 (the largest sums).
+#[test]
+fn huge_source_resizes_agree() {
+    let (w, h) = (6000, 3000);
+    let mut rng = reference::Prng(3);
+    let noise: Vec<u8> = (0..w * h).map(|_| rng.byte()).collect();
+    for data in [noise, vec![255u8; w * h]] {
+        let view = GrayView::packed(&data, w, h).unwrap();
+        for (dw, dh) in [(300, 270), (256, 135)] {
+            let mut want = GrayImage::new(dw, dh).unwrap();
+            let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+            resize_area_with(view, &mut want, &mut scalar).unwrap();
+            for level in levels() {
+                let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+                let mut dst = GrayImage::new(dw, dh).unwrap();
+                resize_area_with(view, &mut dst, &mut scratch).unwrap();
+                assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}");
+            }
+        }
+    }
+}
+
+/// One scratch switched between levels and sizes gives each level's bytes (the tables of one
+/// size are not reused for another, the column buffer's padding stays zero).
+#[test]
+fn one_scratch_across_levels_and_sizes() {
+    let mut rng = reference::Prng(5);
+    let src = GrayImage::from_vec(301, 97, (0..301 * 97).map(|_| rng.byte()).collect()).unwrap();
+    let mut scratch = ResizeScratch::default();
+    assert_eq!(scratch.dispatch(), Dispatch::Auto);
+    for (dw, dh) in [
+        (200, 50),
+        (33, 20),
+        (301, 97),
+        (7, 3),
+        (200, 50),
+        (450, 120),
+    ] {
+        let mut want = GrayImage::new(dw, dh).unwrap();
+        let mut fresh = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+        resize_area_with(src.view(), &mut want, &mut fresh).unwrap();
+        for level in levels() {
+            scratch.set_dispatch(level).unwrap();
+            let mut dst = GrayImage::new(dw, dh).unwrap();
+            resize_area_with(src.view(), &mut dst, &mut scratch).unwrap();
+            assert_eq!(dst, want, "301x97 -> {dw}x{dh} at {level}");
+        }
+    }
+}
+
+/// A level this CPU cannot run is a typed error, for the conversion and for the scratch.
+#[test]
+fn unsupported_levels_are_errors() {
+    let src = [1u8, 2, 3];
+    for level in [Dispatch::Avx2, Dispatch::Avx512] {
+        let mut dst = GrayImage::new(1, 1).unwrap();
+        let r = to_gray_dispatch(&src, 1, 1, 3, PixelFormat::Rgb8, &mut dst, level);
+        assert_eq!(r.is_ok(), level.is_supported());
+        assert_eq!(
+            ResizeScratch::with_dispatch(level).is_ok(),
+            level.is_supported()
+        );
+        let mut scratch = ResizeScratch::default();
+        assert_eq!(scratch.set_dispatch(level).is_ok(), level.is_supported());
+        if !level.is_supported() {
+            assert_eq!(
+                scratch.dispatch(),
+                Dispatch::Auto,
+                "a failed set keeps the level"
+            );
+        }
+    }
+}
