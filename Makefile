@@ -1,7 +1,7 @@
 # wheelleg: the two set-up commands are `make demo` and `make test`.
 CARGO ?= cargo
 
-.PHONY: demo test lint rust-test bench-build fmt
+.PHONY: demo test lint rust-test bench-build long-run fmt
 
 include mk/python.mk
 include mk/fuzz.mk
@@ -13,20 +13,27 @@ include mk/fuzz.mk
 demo: py-build
 	$(VENV_PY) -m wheelleg sim --out out/
 
-## Every test: formatting, lints, Rust tests (doc tests included), benches build, the Python
-## package built with pip into .venv with its lints, stubs and pytest suite, and every fuzz
-## target for 30 seconds.
-test: lint rust-test bench-build py-check fuzz-smoke
+## Every test: formatting, lints and rustdoc warnings, Rust tests (doc tests included), benches
+## build, the 100,000-frame long run of the twin, the Python package built with pip into .venv
+## with its lints, stubs and pytest suite, and every fuzz target for 30 seconds.
+test: lint rust-test bench-build long-run py-check fuzz-smoke
 
 lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets --all-features -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --all-features
 
 rust-test:
 	$(CARGO) test --workspace --all-features
 
 bench-build:
 	$(CARGO) bench --workspace --no-run
+
+## The closed loop for 100,000 frames with a bounded timeline streamed to a file: exits non-zero
+## unless every frame, verdict and command is accounted for and the resident memory at the end is
+## within 5 % of its value after warm-up (docs/reliability.md, "Long run").
+long-run:
+	$(CARGO) run --release -p rover-sim --example long_run
 
 fmt:
 	$(CARGO) fmt --all

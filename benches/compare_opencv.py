@@ -14,18 +14,29 @@ Before timing anything the script ASSERTS that both give the same horizon and th
 wheelleg, ...) and reported as medians, with the ratio OpenCV / wheelleg. Also timed: the
 labelling alone (``cv2.connectedComponents``, no statistics) against wheelleg's components
 with a label image, on the pipeline's masks and on worst-case masks (50% random noise, a
-one-pixel checkerboard), and one read of the frame (``cv2.sumElems``).
+one-pixel checkerboard), and one read of the frame (``cv2.sumElems``). "wheelleg with labels"
+is ``process`` plus ``labels(out=buffer)``: the label image in a numpy array, as OpenCV's.
+
+The synthetic frames are the criterion benches' (``terrain_frame`` of ``benches/lib.rs``:
+seed 1, 8 frames of a short drive). ``--overhead`` measures what the binding adds per call:
+``Pipeline._process_ns`` is ``process`` that also returns the time of the Rust call, timed
+inside the binding, so the Python-side time of the same call minus it is the call overhead
+(argument checks, the zero-copy frame import, the report). It does so with the frames hot
+(replayed alone, as criterion does) and right after OpenCV's pipeline on the same frame (as in
+the main table, where OpenCV's label images push the frame out of the caches).
 
     python benches/compare_opencv.py                 # synthetic frames at the bench sizes
     python benches/compare_opencv.py --images DIR    # also every image in DIR (as grey)
     python benches/compare_opencv.py --smoke         # CI: small frames, agreement only
     python benches/compare_opencv.py --worst         # worst-case masks only, more passes
+    python benches/compare_opencv.py --overhead      # per-call cost of the binding
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import pathlib
 import statistics
 import sys
@@ -132,22 +143,33 @@ def median_us(samples: list[int]) -> float:
     return statistics.median(samples) / 1000.0
 
 
-def timed(fn, out: list[int]) -> None:
+def timed(fn, out: list[int], inside: list[int] | None = None) -> None:
+    """Appends the nanoseconds of ``fn()`` to ``out``; with ``inside``, ``fn`` returns
+    ``(result, ns)`` (``Pipeline._process_ns``) and the ns are appended there."""
     t0 = time.perf_counter_ns()
-    fn()
+    r = fn()
     out.append(time.perf_counter_ns() - t0)
+    if inside is not None:
+        inside.append(r[1])
 
 
-def interleave(cases: dict, frames: list[np.ndarray], reps: int) -> dict[str, float]:
-    """Median microseconds per call of each case, calls interleaved frame by frame."""
+def interleave(
+    cases: dict, frames: list, reps: int, inside: tuple[str, ...] = ()
+) -> dict[str, float]:
+    """Median microseconds per call of each case, calls interleaved frame by frame. For the
+    cases named in ``inside`` (which return ``(result, ns)``) also ``{name}_inside``: the
+    median of the ns timed inside the binding."""
     samples: dict[str, list[int]] = {k: [] for k in cases}
+    within: dict[str, list[int]] = {k: [] for k in inside}
     t = 0.0
     for _ in range(reps):
         for f in frames:
             t += 0.1
             for k, fn in cases.items():
-                timed(lambda fn=fn, f=f, t=t: fn(f, t), samples[k])
-    return {k: median_us(v) for k, v in samples.items()}
+                timed(lambda fn=fn, f=f, t=t: fn(f, t), samples[k], within.get(k))
+    res = {k: median_us(v) for k, v in samples.items()}
+    res.update({f"{k}_inside": median_us(v) for k, v in within.items()})
+    return res
 
 
 def worst_masks(w: int, h: int) -> dict[str, np.ndarray]:
@@ -169,15 +191,20 @@ def compare(name: str, frames: list[np.ndarray], reps: int, timing: bool) -> lis
     h, w = frames[0].shape
     masks = [opencv_pipeline(f)[2] for f in frames]
     pairs = list(zip(frames, masks, strict=True))
+    buffer = np.empty((h, w), dtype=np.uint32)
     res = interleave(
         {
-            "wheelleg": lambda f, t: pipeline.process(f, t),
+            "wheelleg": lambda f, t: pipeline._process_ns(f, t),
             "opencv": lambda f, t: opencv_pipeline(f),
-            "wheelleg_labels": lambda f, t: labelled.process(f, t),
+            "wheelleg_labels": lambda f, t: (
+                labelled.process(f, t),
+                labelled.labels(out=buffer),
+            ),
             "read": lambda f, t: cv2.sumElems(f),
         },
         frames,
         reps,
+        inside=("wheelleg",),
     )
     lab = interleave(
         {
@@ -188,7 +215,7 @@ def compare(name: str, frames: list[np.ndarray], reps: int, timing: bool) -> lis
         reps,
     )
     rows = [
-        f"| {name} | {res['wheelleg']:.1f} | {res['opencv']:.1f} | "
+        f"| {name} | {res['wheelleg']:.1f} | {res['wheelleg_inside']:.1f} | {res['opencv']:.1f} | "
         f"{res['opencv'] / res['wheelleg']:.1f}x | {res['wheelleg_labels']:.1f} | "
         f"{lab['cc_labels']:.1f} | {lab['cv_cc']:.1f} | {res['read']:.1f} |"
     ]
@@ -210,7 +237,7 @@ def compare(name: str, frames: list[np.ndarray], reps: int, timing: bool) -> lis
             max(5, reps // 2),
         )
         rows.append(
-            f"| {name} {kind} | stats {wl['wheelleg']:.1f} | stats {wl['cv_stats']:.1f} | "
+            f"| {name} {kind} | stats {wl['wheelleg']:.1f} | | stats {wl['cv_stats']:.1f} | "
             f"{wl['cv_stats'] / wl['wheelleg']:.1f}x | labels {wl['wheelleg_labels']:.1f} | | "
             f"{wl['cv']:.1f} | |"
         )
@@ -247,8 +274,43 @@ def worst_table(w: int, h: int, reps: int) -> list[str]:
 
 
 def synthetic(w: int, h: int, n: int) -> list[np.ndarray]:
-    scene = wheelleg.synth_scene(w, h, seed=0)
+    """The criterion benches' frames: ``terrain_frame(w, h, 0.02 * i, i)`` of ``benches/lib.rs``
+    (``SceneParams::new``, seed 1)."""
+    scene = wheelleg.synth_scene(w, h, seed=1)
     return [np.ascontiguousarray(scene.render(0.02 * i, i)) for i in range(n)]
+
+
+def overhead_row(w: int, h: int, frames: list[np.ndarray], reps: int) -> str:
+    """What the binding adds per ``Pipeline.process`` call, frames hot and after OpenCV, and
+    the label image into numpy, fresh (``labels()``) or into a reused buffer (``out=``)."""
+    hot, cold = wheelleg.Pipeline(), wheelleg.Pipeline()
+    labelled = wheelleg.Pipeline(want_labels=True)
+    buffer = np.empty((h, w), dtype=np.uint32)
+    keys = ("hot", "hot_in", "cold", "cold_in", "process", "fresh", "into")
+    s: dict[str, list[int]] = {k: [] for k in keys}
+    t = 0.0
+    for rep in range(reps):
+        for f in frames:  # the pipeline alone, frames replayed back to back (as criterion)
+            t += 0.1
+            timed(lambda f=f, t=t: hot._process_ns(f, t), s["hot"], s["hot_in"])
+        for f in frames:  # each call right after OpenCV's pipeline on the frame
+            opencv_pipeline(f)
+            timed(lambda f=f, t=t: cold._process_ns(f, t), s["cold"], s["cold_in"])
+            timed(lambda f=f, t=t: labelled.process(f, t), s["process"])
+            # the two label copies in turn first (the first reads the labels from closer)
+            for k in ("fresh", "into") if rep % 2 == 0 else ("into", "fresh"):
+                timed(labelled.labels if k == "fresh" else lambda: labelled.labels(buffer), s[k])
+            t += 0.1
+    over = {
+        k: median_us([a - b for a, b in zip(s[k], s[f"{k}_in"], strict=True)])
+        for k in ("hot", "cold")
+    }
+    m = {k: median_us(v) for k, v in s.items()}
+    return (
+        f"| {w}x{h} | {m['hot']:.1f} | {m['hot_in']:.1f} | {over['hot']:.2f} | "
+        f"{m['cold']:.1f} | {m['cold_in']:.1f} | {over['cold']:.2f} | {m['process']:.1f} | "
+        f"{m['fresh']:.1f} | {m['into']:.1f} |"
+    )
 
 
 def main() -> int:
@@ -258,10 +320,28 @@ def main() -> int:
     ap.add_argument("--reps", type=int, default=200, help="passes over the frames per size")
     ap.add_argument("--frames", type=int, default=8, help="synthetic frames per size")
     ap.add_argument("--worst", action="store_true", help="worst-case masks only")
+    ap.add_argument("--overhead", action="store_true", help="the binding's per-call cost only")
     args = ap.parse_args()
     cv2.setNumThreads(1)
+    if args.overhead:
+        print(f"load average {os.getloadavg()[0]:.2f}; medians in us")
+        print(
+            "| frame | hot: Python call | hot: Rust inside | hot: overhead | "
+            "after OpenCV: Python call | after OpenCV: Rust inside | after OpenCV: overhead | "
+            "process (want_labels) | labels() | labels(out=) |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for w, h in SIZES:
+            frames = synthetic(w, h, args.frames)
+            row = overhead_row(w, h, frames, args.reps // 2 if w < 1000 else args.reps // 8)
+            print(row, flush=True)
+        print(f"load average {os.getloadavg()[0]:.2f}")
+        return 0
     if args.worst:
-        print(f"OpenCV {cv2.__version__}, one thread; medians in us")
+        print(
+            f"OpenCV {cv2.__version__}, one thread; medians in us; "
+            f"load average {os.getloadavg()[0]:.2f}"
+        )
         print(
             "| mask | wheelleg stats | wheelleg stats + labels | cv2.connectedComponents | "
             "cv2 ...WithStats | ratio (stats) | ratio (labels) |"
@@ -272,6 +352,7 @@ def main() -> int:
                 print(row, flush=True)
         return 0
     timing = not args.smoke
+    load = os.getloadavg()[0]
     rows: list[str] = []
     images = 0
     sizes = SMOKE_SIZES if args.smoke else SIZES
@@ -294,14 +375,19 @@ def main() -> int:
             + (f" and {images} images" if args.images else "")
         )
         return 0
-    print(f"OpenCV {cv2.__version__}, numpy {np.__version__}, one thread; medians in us")
     print(
-        "| frame | wheelleg pipeline | OpenCV pipeline | ratio | wheelleg with labels | "
-        "wheelleg labelling | cv2.connectedComponents | read (cv2.sumElems) |"
+        f"OpenCV {cv2.__version__}, numpy {np.__version__}, one thread; medians in us; "
+        f"load average {load:.2f}"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| frame | wheelleg pipeline | (Rust inside) | OpenCV pipeline | ratio | "
+        "wheelleg with labels | wheelleg labelling | cv2.connectedComponents | "
+        "read (cv2.sumElems) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(r)
+    print(f"load average {os.getloadavg()[0]:.2f}")
     return 0
 
 

@@ -14,6 +14,12 @@ truly stuck intervals shaded, and the experiment's figure.
 >>> first.mode, result.end_reason
 ('driving', 'time limit')
 
+A long run need not hold its timeline: ``SimConfig(keep_frames=1000)`` keeps the latest 1000
+frame records (``keep_frames=0`` none), ``ClosedLoop(config, stream="run.jsonl")`` writes every
+record to a JSON Lines file as the run goes, and ``ClosedLoop.counters`` / ``SimResult.counters``
+count every frame (judged or dropped), verdict, action and event whatever is kept; the metrics
+are the same as those of a run that keeps everything.
+
 Pillow (for the GIF) and matplotlib (for the figures) are imported only when needed
 (``pip install 'wheelleg[plot]'``; matplotlib brings Pillow).
 """

@@ -266,6 +266,8 @@ def _valid_calls(emus: dict[str, Any]) -> Calls:
     cam = wheelleg.CameraModel.thesis(50, 40)
     det = wheelleg.ImmobilityDetector()
     pipe = wheelleg.Pipeline()
+    imaged = wheelleg.Pipeline(want_labels=True, want_display=True)
+    imaged.process(FRAME, 0.0)
     scene = wheelleg.synth_scene(50, 40)
     limits = dict.fromkeys(range(16), (600, 2400))
     ssc = wheelleg.Ssc32(emus["ssc32"].port, limits=limits)
@@ -322,6 +324,12 @@ def _valid_calls(emus: dict[str, Any]) -> Calls:
         ),
         "Pipeline": (wheelleg.Pipeline, {"mu1": 0.5, "tau": 5.0, "want_labels": False}),
         "Pipeline.process": (pipe.process, {"frame": FRAME, "timestamp": 0.0}),
+        "Pipeline.landmark_mask": (imaged.landmark_mask, {"out": np.empty((40, 50), np.uint8)}),
+        "Pipeline.landmark_display": (
+            imaged.landmark_display,
+            {"out": np.empty((40, 50), np.uint8)},
+        ),
+        "Pipeline.labels": (imaged.labels, {"out": np.empty((40, 50), np.uint32)}),
         "SyntheticScene.render": (scene.render, {"offset": 0.0, "frame_seed": 0}),
         "Ssc32": (wheelleg.Ssc32, {"port": emus["new-ssc32"].port, "baud": 9600, "limits": limits}),
         "Ssc32.group_move": (ssc.group_move, {"targets": {0: 1500}, "duration_s": 0.0}),

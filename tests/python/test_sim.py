@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import itertools
+import json
 import threading
 from pathlib import Path
 
@@ -108,6 +109,11 @@ def test_config_accepts_names_percentages_and_gait_objects() -> None:
         ({"stop_past_barriers_m": -0.5}, "stop_past_barriers_m"),
         ({"physics_dt": 0.0}, "physics_dt"),
         ({"confirm_stuck_s": -1.0}, "confirm_stuck_s"),
+        ({"keep_frames": -1}, "keep_frames"),
+        ({"keep_frames": 10, "keep_changes": 0}, "keep_changes"),
+        ({"keep_frames": 10**8}, "keep_frames"),
+        ({"frame_loss": 1.0}, "frame_loss"),
+        ({"frame_loss": float("nan")}, "frame_loss"),
     ],
 )
 def test_bad_configs_raise_config_error(kwargs: dict[str, object], words: str) -> None:
@@ -121,6 +127,54 @@ def test_a_config_error_is_a_value_error() -> None:
 
 
 # --- bindings: stepping the loop --------------------------------------------------------------
+
+
+def test_a_bounded_streamed_run_counts_everything_and_measures_the_same(tmp_path: Path) -> None:
+    """A run keeping 20 frames streams every one of them; its counters agree with the stream and
+    its metrics with the same run keeping everything."""
+    kwargs: dict[str, object] = {"duration_s": 40.0, "frame_loss": 0.05, "seed": 3}
+    bounded = SimConfig(**kwargs, keep_frames=20, keep_changes=5)  # type: ignore[arg-type]
+    assert (bounded.keep_frames, bounded.keep_changes, bounded.frame_loss) == (20, 5, 0.05)
+    full_config = SimConfig(**kwargs)  # type: ignore[arg-type]
+    assert (full_config.keep_frames, full_config.keep_changes) == (None, None)
+    path = tmp_path / "run.jsonl"
+    with ClosedLoop(bounded, stream=path) as loop:
+        while loop.step() is not None:
+            assert loop.counters["frames_judged"] == loop.frames
+        result = loop.finish()
+    full = run_sim(full_config)
+    c = result.counters
+    assert c["frames"] == 401 == c["frames_judged"] + c["frames_dropped"]
+    assert c["frames_dropped"] > 0
+    assert len(result) == 20
+    assert len(full) == c["frames_judged"]
+    assert result.metrics == full.metrics
+    assert {k: v for k, v in c.items() if k != "frames_overrun"} == {
+        k: v for k, v in full.counters.items() if k != "frames_overrun"
+    }
+    assert len(result.events) == 5
+    assert len(full.events) == c["events"]
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    indices = sorted(x["index"] for x in lines if x["type"] in ("frame", "dropped"))
+    assert indices == list(range(c["frames"]))
+    frames = [x for x in lines if x["type"] == "frame"]
+    for kind in ("moving", "stuck", "unknown"):
+        assert sum(f["verdict"] == kind for f in frames) == c["verdicts"][kind]
+    actions = [a["kind"] for f in frames for a in f["actions"]]
+    assert {k: actions.count(k) for k in c["actions"]} == c["actions"]
+    assert lines[-1]["type"] == "end"
+    assert lines[-1]["counters"]["frames"] == c["frames"]
+    # Keeping nothing: the last frame is still there to look at.
+    with ClosedLoop(SimConfig(duration_s=1.0, keep_frames=0)) as loop:
+        assert loop.latest() is not None
+        assert loop.step() is not None
+        assert loop.counters["frames"] == 2
+        assert len(loop.finish()) == 0
+
+
+def test_a_stream_that_cannot_be_created_raises_os_error(tmp_path: Path) -> None:
+    with pytest.raises(OSError, match="cannot create"):
+        ClosedLoop(SimConfig(duration_s=1.0), stream=tmp_path / "no-such-dir" / "run.jsonl")
 
 
 def test_stepping_a_few_seconds_on_tile() -> None:

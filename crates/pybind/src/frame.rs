@@ -7,7 +7,9 @@
 //! saying what is wrong and how to fix it.
 //!
 //! Out: owned Rust buffers become the numpy array's memory (`PyArray::from_owned_array`): no
-//! copy.
+//! copy. Buffers the pipeline keeps for the next frame are copied, into a new array or into
+//! the caller's own (`out=`, [`copy_into`]): one buffer reused from frame to frame allocates
+//! nothing, where a fresh 4-bytes-a-pixel label array can page-fault on every frame.
 //!
 //! Safety of the borrowed slice: a [`PixelRows`] holds numpy's read-only borrow of the array,
 //! so no Rust code (in this or another extension using the `numpy` crate) writes to it while
@@ -319,6 +321,101 @@ pub fn labels_to_array<'py>(
         labels.height(),
         labels.width(),
     )
+}
+
+/// Copies the packed `height x width` buffer `src` into the caller's array `out` (the
+/// argument `what`) and returns `out`: no allocation, so no page faults on a large buffer.
+///
+/// `out` must be a writeable, C-contiguous `(height, width)` numpy array of dtype `dtype`
+/// (the `T` of `src`) that nothing else is borrowing; else `FrameError` says what is wrong.
+/// The copy runs with the GIL released.
+pub fn copy_into<'py, T: Element + Copy + Send + Sync>(
+    out: &Bound<'py, PyAny>,
+    what: &str,
+    dtype: &str,
+    src: &[T],
+    height: usize,
+    width: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let py = out.py();
+    let want = format!(
+        "`{what}` must be a writeable C-contiguous numpy.ndarray of dtype {dtype} and shape \
+         ({height}, {width})"
+    );
+    let Ok(untyped) = out.cast::<PyUntypedArray>() else {
+        return Err(frame_err(
+            py,
+            format!("{want}, got {} (make one with numpy.empty)", type_name(out)),
+        ));
+    };
+    let shape = untyped.shape().to_vec();
+    let Ok(arr) = out.cast::<PyArray2<T>>() else {
+        let name = untyped
+            .dtype()
+            .str()
+            .map(|s| s.to_string())
+            .unwrap_or_else(|_| "?".into());
+        return Err(frame_err(
+            py,
+            format!(
+                "{want}, got an array of dtype {name} and shape {}",
+                tuple_text(&shape)
+            ),
+        ));
+    };
+    if shape != [height, width] {
+        return Err(frame_err(
+            py,
+            format!("{want}, got shape {}", tuple_text(&shape)),
+        ));
+    }
+    if !untyped.is_c_contiguous() {
+        return Err(frame_err(
+            py,
+            format!(
+                "{want}, got strides {} (a view or a transposed array)",
+                tuple_text(untyped.strides())
+            ),
+        ));
+    }
+    let mut rw = arr.try_readwrite().map_err(|e| {
+        frame_err(
+            py,
+            format!("{want}: it cannot be written ({e}; read-only arrays are refused)"),
+        )
+    })?;
+    let dst = rw
+        .as_slice_mut()
+        .map_err(|e| frame_err(py, format!("{want}: {e}")))?;
+    if dst.len() != src.len() {
+        return Err(crate::errors::new_err(
+            py,
+            crate::errors::Kind::Wheelleg,
+            format!(
+                "internal error: buffer of {} does not match {width}x{height}",
+                src.len()
+            ),
+        ));
+    }
+    py.detach(|| dst.copy_from_slice(src));
+    drop(rw);
+    Ok(arr.clone())
+}
+
+/// Checks that `out` (the argument `what`) could receive an image of dtype `dtype` (the `T`)
+/// before there is one to copy: a 2-D numpy array of that dtype, else `FrameError`. Used when
+/// a getter returns None, so that a wrong `out` is an error whether or not there is an image.
+pub fn check_out<T: Element>(out: &Bound<'_, PyAny>, what: &str, dtype: &str) -> PyResult<()> {
+    if out.cast::<PyArray2<T>>().is_ok() {
+        return Ok(());
+    }
+    Err(frame_err(
+        out.py(),
+        format!(
+            "`{what}` must be a writeable C-contiguous 2-D numpy.ndarray of dtype {dtype}, got {}",
+            type_name(out)
+        ),
+    ))
 }
 
 #[cfg(test)]

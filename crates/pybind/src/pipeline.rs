@@ -2,17 +2,19 @@
 //! `Pipeline` and its `FrameReport`, and the synthetic scenes for demos and tests.
 
 use crate::errors::{config_err, guard, terrain_err};
-use crate::frame::{gray_rows, gray_to_array, labels_to_array, vec_to_array};
+use crate::frame::{check_out, copy_into, gray_rows, gray_to_array, labels_to_array, vec_to_array};
 use crate::regions::{PyRegions, region_dict};
 use crate::vision::{
     PyHorizon, PySignature, criterion, ground_params, region_params, signature_dict,
 };
 use numpy::PyArray2;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
 use terrain_core::camera::CameraModel;
 use terrain_core::frame::GrayImage;
-use terrain_core::horizon::HorizonParams;
+use terrain_core::ground::GroundSignature;
+use terrain_core::horizon::{Horizon, HorizonParams};
 use terrain_core::landmarks::LandmarkParams;
 use terrain_core::motion::{
     Check, Criterion, DetectorParams, FrameFeatures, ImmobilityDetector, UnknownReason, Verdict,
@@ -444,31 +446,49 @@ impl PyDetector {
 }
 
 /// What `Pipeline.process` found in one frame.
+///
+/// Built per call, so it holds plain Rust values; the region table is made at once (it owns
+/// the regions, its numpy columns are built on first access) and the signature, horizon and
+/// verdict objects on first access: a report with hundreds of regions is one Rust copy of
+/// the regions and two Python objects.
 #[pyclass(frozen, module = "wheelleg._native", name = "FrameReport")]
 pub struct PyFrameReport {
     timestamp: f64,
-    signature: Py<PySignature>,
-    horizon: Option<Py<PyHorizon>>,
+    signature: GroundSignature,
+    horizon: Option<Horizon>,
     landmark_pixels: usize,
+    verdict: Verdict,
     regions: Py<PyRegions>,
-    verdict: Py<PyVerdict>,
-    raw: FrameReport,
+    signature_obj: PyOnceLock<Py<PySignature>>,
+    horizon_obj: PyOnceLock<Option<Py<PyHorizon>>>,
+    verdict_obj: PyOnceLock<Py<PyVerdict>>,
 }
 
 impl PyFrameReport {
-    /// The Python view of a report.
-    fn new(py: Python<'_>, r: FrameReport) -> PyResult<Self> {
+    /// The Python view of a report (one copy of its regions).
+    fn new(py: Python<'_>, r: &FrameReport) -> PyResult<Self> {
         Ok(PyFrameReport {
             timestamp: r.timestamp,
-            signature: Py::new(py, PySignature { inner: r.signature })?,
-            horizon: r
-                .horizon
-                .map(|h| Py::new(py, PyHorizon { inner: h }))
-                .transpose()?,
+            signature: r.signature,
+            horizon: r.horizon,
             landmark_pixels: r.landmark_pixels,
+            verdict: r.verdict,
             regions: Py::new(py, PyRegions::new(r.regions.clone()))?,
-            verdict: Py::new(py, PyVerdict { inner: r.verdict })?,
-            raw: r,
+            signature_obj: PyOnceLock::new(),
+            horizon_obj: PyOnceLock::new(),
+            verdict_obj: PyOnceLock::new(),
+        })
+    }
+
+    /// The verdict object, made on first use.
+    fn verdict_obj<'py>(&self, py: Python<'py>) -> PyResult<&Py<PyVerdict>> {
+        self.verdict_obj.get_or_try_init(py, || {
+            Py::new(
+                py,
+                PyVerdict {
+                    inner: self.verdict,
+                },
+            )
         })
     }
 }
@@ -483,14 +503,27 @@ impl PyFrameReport {
 
     /// The ground signature.
     #[getter]
-    fn signature(&self, py: Python<'_>) -> Py<PySignature> {
-        self.signature.clone_ref(py)
+    fn signature(&self, py: Python<'_>) -> PyResult<Py<PySignature>> {
+        let obj = self.signature_obj.get_or_try_init(py, || {
+            Py::new(
+                py,
+                PySignature {
+                    inner: self.signature,
+                },
+            )
+        })?;
+        Ok(obj.clone_ref(py))
     }
 
     /// The horizon, None when only ground is in view.
     #[getter]
-    fn horizon(&self, py: Python<'_>) -> Option<Py<PyHorizon>> {
-        self.horizon.as_ref().map(|h| h.clone_ref(py))
+    fn horizon(&self, py: Python<'_>) -> PyResult<Option<Py<PyHorizon>>> {
+        let obj = self.horizon_obj.get_or_try_init(py, || {
+            self.horizon
+                .map(|h| Py::new(py, PyHorizon { inner: h }))
+                .transpose()
+        })?;
+        Ok(obj.as_ref().map(|h| h.clone_ref(py)))
     }
 
     /// Landmark pixels below the horizon.
@@ -507,18 +540,17 @@ impl PyFrameReport {
 
     /// The detector's verdict.
     #[getter]
-    fn verdict(&self, py: Python<'_>) -> Py<PyVerdict> {
-        self.verdict.clone_ref(py)
+    fn verdict(&self, py: Python<'_>) -> PyResult<Py<PyVerdict>> {
+        Ok(self.verdict_obj(py)?.clone_ref(py))
     }
 
     /// The report as plain numbers (JSON-ready): `timestamp`, `signature`, `horizon`,
     /// `landmark_pixels`, `region_count`, `regions` (list of dicts), `verdict`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let r = &self.raw;
         let d = PyDict::new(py);
-        d.set_item("timestamp", r.timestamp)?;
-        d.set_item("signature", signature_dict(py, &r.signature)?)?;
-        match r.horizon {
+        d.set_item("timestamp", self.timestamp)?;
+        d.set_item("signature", signature_dict(py, &self.signature)?)?;
+        match self.horizon {
             Some(h) => {
                 let hd = PyDict::new(py);
                 hd.set_item("row", h.row)?;
@@ -527,11 +559,12 @@ impl PyFrameReport {
             }
             None => d.set_item("horizon", py.None())?,
         }
-        d.set_item("landmark_pixels", r.landmark_pixels)?;
-        d.set_item("region_count", r.regions.len())?;
-        let regions: PyResult<Vec<_>> = r.regions.iter().map(|x| region_dict(py, x)).collect();
+        let items = self.regions.get().items();
+        d.set_item("landmark_pixels", self.landmark_pixels)?;
+        d.set_item("region_count", items.len())?;
+        let regions: PyResult<Vec<_>> = items.iter().map(|x| region_dict(py, x)).collect();
         d.set_item("regions", PyList::new(py, regions?)?)?;
-        d.set_item("verdict", self.verdict.bind(py).get().to_dict(py)?)?;
+        d.set_item("verdict", self.verdict_obj(py)?.get().to_dict(py)?)?;
         Ok(d)
     }
 
@@ -539,13 +572,12 @@ impl PyFrameReport {
         format!(
             "FrameReport(timestamp={:?}, horizon={}, landmark_pixels={}, regions={}, verdict='{}')",
             self.timestamp,
-            self.raw
-                .horizon
+            self.horizon
                 .map(|h| h.row.to_string())
                 .unwrap_or_else(|| "None".into()),
             self.landmark_pixels,
-            self.raw.regions.len(),
-            kind_name(self.raw.verdict.kind)
+            self.regions.get().items().len(),
+            kind_name(self.verdict.kind)
         )
     }
 }
@@ -630,6 +662,7 @@ impl PyPipeline {
                     history_len,
                 )?,
                 camera: camera.map(|c| c.inner),
+                denoise: terrain_core::denoise::DenoiseParams::off(),
                 display_image: want_display,
                 label_image: want_labels,
             };
@@ -652,9 +685,33 @@ impl PyPipeline {
             let view = px.gray_view(py)?;
             let inner = &mut self.inner;
             let report = py
-                .detach(|| inner.process(view, timestamp).cloned())
+                .detach(|| inner.process(view, timestamp))
                 .map_err(|e| terrain_err(py, e))?;
             PyFrameReport::new(py, report)
+        })
+    }
+
+    /// For the benches (`benches/compare_opencv.py`): `process`, plus the nanoseconds the Rust
+    /// `Pipeline::process` call took, timed inside the binding (GIL released). The time of
+    /// this call seen from Python minus those nanoseconds is what the binding adds per call.
+    fn _process_ns(
+        &mut self,
+        py: Python<'_>,
+        frame: &Bound<'_, PyAny>,
+        timestamp: f64,
+    ) -> PyResult<(PyFrameReport, u64)> {
+        guard(|| {
+            let px = gray_rows(frame, "frame")?;
+            let view = px.gray_view(py)?;
+            let inner = &mut self.inner;
+            let (report, took) = py.detach(|| {
+                let t0 = std::time::Instant::now();
+                let report = inner.process(view, timestamp);
+                (report, t0.elapsed())
+            });
+            let report = report.map_err(|e| terrain_err(py, e))?;
+            let ns = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
+            Ok((PyFrameReport::new(py, report)?, ns))
         })
     }
 
@@ -663,45 +720,79 @@ impl PyPipeline {
         self.inner.reset_detector();
     }
 
-    /// A copy of the last frame's landmark mask (255 / 0), or None before the first frame (or
-    /// after a frame that failed).
-    fn landmark_mask<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
-        self.inner
-            .landmark_mask()
-            .map(|m| copy_gray(py, m))
-            .transpose()
+    /// The last frame's landmark mask (255 / 0), or None before the first frame (or after a
+    /// frame that failed). A new array, or with `out` (a writeable C-contiguous `uint8` array
+    /// of the frame's shape) copied into `out`, which is returned: no allocation per frame.
+    /// Either way the array is the caller's: the next frame never changes it.
+    #[pyo3(signature = (out = None))]
+    fn landmark_mask<'py>(
+        &self,
+        py: Python<'py>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
+        guard(|| gray_out(py, self.inner.landmark_mask(), out, "out"))
     }
 
-    /// A copy of the last frame's landmark display (Figure 8d), or None unless the pipeline
-    /// was made with `want_display=True` and a frame was processed.
-    fn landmark_display<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
-        self.inner
-            .display_image()
-            .map(|m| copy_gray(py, m))
-            .transpose()
+    /// The last frame's landmark display (Figure 8d), or None unless the pipeline was made
+    /// with `want_display=True` and a frame was processed. A new array, or copied into `out`
+    /// as for `landmark_mask`.
+    #[pyo3(signature = (out = None))]
+    fn landmark_display<'py>(
+        &self,
+        py: Python<'py>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
+        guard(|| gray_out(py, self.inner.display_image(), out, "out"))
     }
 
-    /// A copy of the last frame's `uint32` label image (region `i` has label `i + 1`), or None
-    /// unless the pipeline was made with `want_labels=True` and a frame was processed.
-    fn labels<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<u32>>>> {
-        self.inner
-            .label_image()
-            .map(|l| labels_to_array(py, l))
-            .transpose()
+    /// The last frame's `uint32` label image (region `i` has label `i + 1`), or None unless the
+    /// pipeline was made with `want_labels=True` and a frame was processed. A new array, or
+    /// with `out` (a writeable C-contiguous `uint32` array of the frame's shape) copied into
+    /// `out`, which is returned: reusing one `out` from frame to frame allocates nothing (a
+    /// fresh 4-bytes-a-pixel array per frame can page-fault on every frame at 1080p). Either
+    /// way the array is the caller's: the next frame never changes it. When None is returned
+    /// `out` is left as it was (but an `out` that is not a 2-D `uint32` array still raises).
+    #[pyo3(signature = (out = None))]
+    fn labels<'py>(
+        &self,
+        py: Python<'py>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<u32>>>> {
+        guard(|| match (self.inner.label_image(), out) {
+            (Some(l), Some(o)) => {
+                copy_into(o, "out", "uint32", l.as_raw(), l.height(), l.width()).map(Some)
+            }
+            (Some(l), None) => labels_to_array(py, l).map(Some),
+            (None, Some(o)) => check_out::<u32>(o, "out", "uint32").map(|()| None),
+            (None, None) => Ok(None),
+        })
     }
 
     /// The report of the last frame processed without error, or None.
     fn last_report(&self, py: Python<'_>) -> PyResult<Option<PyFrameReport>> {
         self.inner
             .report()
-            .map(|r| PyFrameReport::new(py, r.clone()))
+            .map(|r| PyFrameReport::new(py, r))
             .transpose()
     }
 }
 
-/// A copy of `img` as a numpy array (the pipeline keeps its own buffer for the next frame).
-fn copy_gray<'py>(py: Python<'py>, img: &GrayImage) -> PyResult<Bound<'py, PyArray2<u8>>> {
-    vec_to_array(py, img.as_raw().to_vec(), img.height(), img.width())
+/// The pipeline's `img` (if any) in a new numpy array, or copied into `out` (the pipeline
+/// keeps its own buffer for the next frame). Without an image, a wrong `out` still raises.
+fn gray_out<'py>(
+    py: Python<'py>,
+    img: Option<&GrayImage>,
+    out: Option<&Bound<'py, PyAny>>,
+    what: &str,
+) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
+    match (img, out) {
+        (Some(m), Some(o)) => {
+            copy_into(o, what, "uint8", m.as_raw(), m.height(), m.width()).map(Some)
+        }
+        (Some(m), None) => vec_to_array(py, m.as_raw().to_vec(), m.height(), m.width()).map(Some),
+        (None, Some(o)) => check_out::<u8>(o, what, "uint8").map(|()| None),
+        (None, None) => Ok(None),
+    }
 }
 
 /// A seeded synthetic terrain scene: a backdrop, textured ground and rocks, rendered as the

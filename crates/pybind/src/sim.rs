@@ -3,6 +3,10 @@
 //! stuck intervals, metrics, the `Detection` snapshot of the first Stuck verdict), `run_sim`,
 //! and the thesis's experiment matrix (`run_experiment` and its `ExperimentResult`).
 //!
+//! A long run keeps a bounded timeline (`SimConfig(keep_frames=...)`), streams every record to
+//! a JSON Lines file (`ClosedLoop(config, stream=path)`) and counts everything
+//! (`ClosedLoop.counters`, `SimResult.counters`).
+//!
 //! The GIL is released while the loop runs (one `py.detach` per camera frame, with a check for
 //! Ctrl-C between frames in `run_sim` and `ClosedLoop.run`, and one for a whole experiment).
 //! Frames and masks go to numpy without a copy of the buffer they are handed in: a step's
@@ -27,7 +31,10 @@ use rover_sim::experiment::{
 use rover_sim::metrics::Metrics;
 use rover_sim::physics::GroundTruth;
 use rover_sim::render::{Lighting, twin_camera};
-use rover_sim::timeline::{DetectionSnapshot, Event, EventKind, FrameRecord, verdict_summary};
+use rover_sim::stream::JsonLinesSink;
+use rover_sim::timeline::{
+    Counters, DetectionSnapshot, Event, EventKind, FrameRecord, Retention, verdict_summary,
+};
 use terrain_core::frame::GrayImage;
 use terrain_core::ground::GroundSignature;
 use terrain_core::horizon::Horizon;
@@ -44,7 +51,7 @@ pub const MAX_SIM_PIXELS: usize = 2048 * 2048;
 
 /// The Python exception kind of a rover-sim error: bad courses and parameters are
 /// `ConfigError`, device failures `DeviceError`, anything else (a frame buffer, the vision
-/// pipeline refusing the twin's frame) `WheellegError`.
+/// pipeline refusing the twin's frame, the timeline stream failing to write) `WheellegError`.
 pub fn sim_kind(e: &rover_sim::Error) -> Kind {
     use rover_sim::Error as E;
     match e {
@@ -52,7 +59,7 @@ pub fn sim_kind(e: &rover_sim::Error) -> Kind {
             Kind::Config
         }
         E::Device(_) => Kind::Device,
-        E::Frame(_) | E::Vision(_) => Kind::Wheelleg,
+        E::Frame(_) | E::Vision(_) | E::Sink(_) => Kind::Wheelleg,
     }
 }
 
@@ -151,6 +158,35 @@ fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict
     d.set_item("missed_stuck", m.missed_stuck)?;
     d.set_item("unknown_verdicts", m.unknown_verdicts)?;
     d.set_item("wheel_odometry_m", m.wheel_odometry_m)?;
+    Ok(d)
+}
+
+/// A run's counters as a dict (the keys of `ClosedLoop.counters`).
+fn counters_dict<'py>(py: Python<'py>, c: &Counters) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("frames", c.frames)?;
+    d.set_item("frames_judged", c.frames_judged)?;
+    d.set_item("frames_dropped", c.frames_dropped)?;
+    d.set_item("frames_overrun", c.frames_overrun)?;
+    let v = PyDict::new(py);
+    v.set_item("moving", c.verdicts.moving)?;
+    v.set_item("stuck", c.verdicts.stuck)?;
+    v.set_item("unknown", c.verdicts.unknown)?;
+    d.set_item("verdicts", v)?;
+    let a = PyDict::new(py);
+    let n = &c.actions;
+    a.set_item("drive", n.drive)?;
+    a.set_item("stop_wheels", n.stop_wheels)?;
+    a.set_item("deploy_legs", n.deploy_legs)?;
+    a.set_item("gait_step", n.gait_step)?;
+    a.set_item("retract_legs", n.retract_legs)?;
+    a.set_item("reset_detector", n.reset_detector)?;
+    a.set_item("give_up", n.give_up)?;
+    d.set_item("actions", a)?;
+    d.set_item("transitions", c.transitions)?;
+    d.set_item("events", c.events)?;
+    d.set_item("deployments", c.deployments)?;
+    d.set_item("stuck_intervals", c.stuck_intervals)?;
     Ok(d)
 }
 
@@ -305,13 +341,18 @@ impl PySimConfig {
     /// Antarctica case); `seed`: the rocks and the sensor noise; `duration_s`: the longest run
     /// (simulated seconds); `stop_past_barriers_m`: end once this far past the last dune or
     /// obstacle (None: run to the time limit); `confirm_stuck_s`: how long Stuck verdicts must
-    /// hold before the legs deploy (None: rover-sim's default; 0 is the thesis).
+    /// hold before the legs deploy (None: rover-sim's default; 0 is the thesis);
+    /// `keep_frames`: how many frame records the run keeps in memory (None: all of them, for
+    /// the plots; 0: none, e.g. when streaming), and with a bound, `keep_changes`: how many
+    /// frames at which something changed, events and truly stuck intervals it keeps;
+    /// `frame_loss`: the fraction of camera frames the camera loses, in `[0, 1)` (counted as
+    /// dropped).
     #[new]
     #[pyo3(signature = (
         course = "solid-then-dune", *, course_toml = None, gait = None, lighting = None,
         featureless = false, seed = 1, width = 200, height = 150, fps = 10.0,
         duration_s = 240.0, stop_past_barriers_m = Some(0.3), physics_dt = 0.01,
-        confirm_stuck_s = None
+        confirm_stuck_s = None, keep_frames = None, keep_changes = 100, frame_loss = 0.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -329,6 +370,9 @@ impl PySimConfig {
         stop_past_barriers_m: Option<f64>,
         physics_dt: f64,
         confirm_stuck_s: Option<f64>,
+        keep_frames: Option<i128>,
+        keep_changes: i128,
+        frame_loss: f64,
     ) -> PyResult<Self> {
         guard(|| {
             let seed = whole(py, "seed", seed, 0, u64::MAX)?;
@@ -369,6 +413,16 @@ impl PySimConfig {
             if let Some(c) = confirm_stuck_s {
                 inner.confirm_stuck_s = c;
             }
+            let max = Retention::MAX as u64;
+            inner.retention = match keep_frames {
+                None => Retention::All,
+                Some(0) => Retention::None,
+                Some(n) => Retention::Recent {
+                    frames: whole(py, "keep_frames", n, 0, max)? as usize,
+                    changes: whole(py, "keep_changes", keep_changes, 1, max)? as usize,
+                },
+            };
+            inner.frame_loss = frame_loss;
             inner.validate().map_err(|e| sim_err(py, e))?;
             twin_camera(width, height).map_err(|e| sim_err(py, e))?;
             // What `ClosedLoop` would refuse later, refused now as a configuration error.
@@ -501,6 +555,25 @@ impl PySimConfig {
     #[getter]
     fn confirm_stuck_s(&self) -> f64 {
         self.inner.confirm_stuck_s
+    }
+
+    /// Frame records the run keeps in memory: None for all of them, 0 for none.
+    #[getter]
+    fn keep_frames(&self) -> Option<usize> {
+        self.inner.retention.frame_bound()
+    }
+
+    /// With a bound on the frames kept: how many changed frames, events and truly stuck
+    /// intervals are kept (None when everything is kept).
+    #[getter]
+    fn keep_changes(&self) -> Option<usize> {
+        self.inner.retention.change_bound()
+    }
+
+    /// The fraction of camera frames the camera loses.
+    #[getter]
+    fn frame_loss(&self) -> f64 {
+        self.inner.frame_loss
     }
 
     /// The detector's `tau` (s): how far back the reference frame is.
@@ -909,6 +982,17 @@ impl PySimResult {
         metrics_dict(py, &self.run.metrics)
     }
 
+    /// What the run counted, whatever it kept: a dict `frames` (delivered by the camera),
+    /// `frames_judged`, `frames_dropped` (lost by the camera, not judged), `frames_overrun`
+    /// (more real time than the frame period), `verdicts` (`moving`, `stuck`, `unknown`),
+    /// `actions` by kind (`drive`, `stop_wheels`, `deploy_legs`, `gait_step`,
+    /// `retract_legs`, `reset_detector`, `give_up`), `transitions`, `events`, `deployments`,
+    /// `stuck_intervals`.
+    #[getter]
+    fn counters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        counters_dict(py, &self.run.counters)
+    }
+
     /// The metrics in words (a few lines).
     fn summary(&self) -> String {
         self.run.metrics.to_string()
@@ -1046,7 +1130,7 @@ pub struct PyClosedLoop {
 
 /// The latest frame's record, what the pipeline found in it and (when asked) its image.
 fn latest_of(cl: &ClosedLoop, with_frame: bool) -> Option<Stepped> {
-    let record = cl.timeline().frames.last()?.clone();
+    let record = cl.latest()?.clone();
     let found = cl
         .pipeline()
         .report()
@@ -1154,18 +1238,40 @@ impl PyClosedLoop {
 impl PyClosedLoop {
     /// Builds and starts the loop from `config` (default: `SimConfig()`, the demo): emulators
     /// on pseudo-terminals, the drivers opened on them, the twin, the pipeline and the
-    /// controller; the first frame is judged. Raises `DeviceError` if a device cannot be
-    /// opened.
+    /// controller; the first frame is judged. With `stream` (a path), every frame record,
+    /// dropped frame, event and truly stuck interval is written to that file as JSON Lines as
+    /// the run goes, and the counters and metrics at the end (rover-sim's `stream` module
+    /// describes the lines). Raises `DeviceError` if a device cannot be opened, `OSError` if
+    /// the file cannot be created.
     #[new]
-    #[pyo3(signature = (config = None))]
-    fn py_new(py: Python<'_>, config: Option<PyRef<'_, PySimConfig>>) -> PyResult<Self> {
+    #[pyo3(signature = (config = None, *, stream = None))]
+    fn py_new(
+        py: Python<'_>,
+        config: Option<PyRef<'_, PySimConfig>>,
+        stream: Option<std::path::PathBuf>,
+    ) -> PyResult<Self> {
         guard(|| {
             let c = match config {
                 Some(c) => c.inner.clone(),
                 None => SimConfig::demo().map_err(|e| sim_err(py, e))?,
             };
+            let sink = match stream {
+                Some(path) => {
+                    let file = std::fs::File::create(&path).map_err(|e| {
+                        pyo3::exceptions::PyOSError::new_err(format!(
+                            "cannot create the stream {}: {e}",
+                            path.display()
+                        ))
+                    })?;
+                    Some(JsonLinesSink::new(std::io::BufWriter::new(file)))
+                }
+                None => None,
+            };
             let inner = py
-                .detach(|| ClosedLoop::new(c))
+                .detach(|| match sink {
+                    Some(sink) => ClosedLoop::with_sink(c, sink),
+                    None => ClosedLoop::new(c),
+                })
                 .map_err(|e| sim_err(py, e))?;
             Ok(PyClosedLoop { inner: Some(inner) })
         })
@@ -1244,8 +1350,14 @@ impl PyClosedLoop {
 
     /// Camera frames judged so far.
     #[getter]
-    fn frames(&self, py: Python<'_>) -> PyResult<usize> {
-        Ok(self.peek(py)?.timeline().frames.len())
+    fn frames(&self, py: Python<'_>) -> PyResult<u64> {
+        Ok(self.peek(py)?.counters().frames_judged)
+    }
+
+    /// What the loop has counted so far (the keys of `SimResult.counters`).
+    #[getter]
+    fn counters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        counters_dict(py, self.peek(py)?.counters())
     }
 
     /// Real time spent so far (s).
@@ -1309,7 +1421,7 @@ pub fn run_sim(
                 cb.repr().map(|r| r.to_string()).unwrap_or_default()
             )));
         }
-        let mut cl = PyClosedLoop::py_new(py, config)?;
+        let mut cl = PyClosedLoop::py_new(py, config, None)?;
         let r = cl.run_to_end(py, on_frame);
         cl.close(py);
         r

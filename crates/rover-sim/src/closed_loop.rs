@@ -19,6 +19,11 @@
 //! the move before simulated time goes on. The only real time spent is the pseudo-terminal
 //! round trips; a run is deterministic given its configuration.
 //!
+//! What the run records goes to its [`Timeline`] as far as [`SimConfig::retention`] keeps it
+//! (everything by default), to a [`TimelineSink`] when one is given
+//! ([`ClosedLoop::with_sink`]: every record, streamed), and into the [`Counters`] and the
+//! metrics, which see everything in constant memory.
+//!
 //! ```
 //! use rover_sim::closed_loop::{ClosedLoop, SimConfig};
 //!
@@ -37,12 +42,14 @@ use crate::course::Course;
 use crate::devices::{EmulatedMotors, EmulatedServos};
 use crate::error::{Error, Result, positive};
 use crate::legs::{LegChannel, LegMap};
-use crate::metrics::{MetricParams, Metrics};
+use crate::metrics::{MetricParams, Metrics, MetricsAccumulator};
 use crate::physics::{GroundTruth, RoverParams};
 use crate::render::{Lighting, RenderParams, twin_camera};
 use crate::sim::Twin;
+use crate::stream::TimelineSink;
 use crate::timeline::{
-    DetectionSnapshot, EndReason, Event, EventKind, FrameRecord, StuckInterval, Timeline,
+    Counters, DetectionSnapshot, EndReason, Event, EventKind, FrameRecord, Retention,
+    StuckInterval, Timeline, change_key,
 };
 use rover_hal::emulator::{Clock, ManualClock, SharedClock};
 use rover_hal::gait::{BuiltinGait, Gait};
@@ -57,7 +64,7 @@ use rover_hal::servo::{ServoController, ServoTarget};
 use rover_hal::transport::RequestPolicy;
 use rover_hal::watchdog::Watchdog;
 use serialport::TTYPort;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use terrain_core::motion::VerdictKind;
 use terrain_core::pipeline::{Pipeline, PipelineParams};
@@ -151,6 +158,16 @@ pub struct SimConfig {
     pub watchdog_timeout: Duration,
     /// Thresholds of the metrics.
     pub metrics: MetricParams,
+    /// How much of the timeline is kept in memory (default [`Retention::All`]).
+    pub retention: Retention,
+    /// Reply deadline of each request to an emulator (default [`SIM_REPLY_DEADLINE`]). A late
+    /// reply costs real time only (simulated time waits for it); a longer deadline keeps a
+    /// long run going on a machine so busy that an emulator thread waits for the CPU.
+    pub reply_deadline: Duration,
+    /// Fraction of camera frames the camera loses, in `[0, 1)` (default 0): a lost frame is
+    /// not judged and is counted as dropped ([`Counters::frames_dropped`]). Which frames are
+    /// lost follows from the seed; the first frame never is.
+    pub frame_loss: f64,
 }
 
 impl SimConfig {
@@ -175,6 +192,9 @@ impl SimConfig {
             vision: PipelineParams::default(),
             watchdog_timeout: Duration::from_secs(1),
             metrics: MetricParams::default(),
+            retention: Retention::All,
+            reply_deadline: SIM_REPLY_DEADLINE,
+            frame_loss: 0.0,
         }
     }
 
@@ -212,6 +232,13 @@ impl SimConfig {
         if let Some(m) = self.stop_past_barriers_m {
             crate::error::non_negative("stop_past_barriers_m", m)?;
         }
+        if self.reply_deadline.is_zero() || self.reply_deadline > Duration::from_secs(60) {
+            return Err(Error::param(
+                "reply_deadline",
+                format!("{:?}", self.reply_deadline),
+                "must be in (0, 60] s",
+            ));
+        }
         if self.watchdog_timeout.is_zero() {
             return Err(Error::param(
                 "watchdog_timeout",
@@ -226,6 +253,14 @@ impl SimConfig {
             .validate()
             .map_err(|e| Error::Device(format!("controller: {e}")))?;
         crate::error::non_negative("confirm_stuck_s", self.confirm_stuck_s)?;
+        self.retention.validate()?;
+        if !(self.frame_loss.is_finite() && (0.0..1.0).contains(&self.frame_loss)) {
+            return Err(Error::param(
+                "frame_loss",
+                self.frame_loss,
+                "must be finite and in [0, 1)",
+            ));
+        }
         Ok(())
     }
 }
@@ -290,10 +325,12 @@ pub struct SimRun {
     pub gait: String,
     /// The seed.
     pub seed: u64,
-    /// Everything recorded.
+    /// Everything recorded (as far as [`SimConfig::retention`] keeps it).
     pub timeline: Timeline,
     /// The results.
     pub metrics: Metrics,
+    /// What was counted (everything, whatever was kept).
+    pub counters: Counters,
     /// Why the run ended.
     pub end: EndReason,
 }
@@ -314,13 +351,23 @@ pub struct ClosedLoop {
     limits: ServoLimits,
     config: SimConfig,
     timeline: Timeline,
+    // In a mutex only so that the loop stays `Sync` with a sink that is only `Send`; it is
+    // reached through `&mut self` (`Mutex::get_mut`), never locked.
+    sink: Option<Mutex<Box<dyn TimelineSink>>>,
+    counters: Counters,
+    acc: MetricsAccumulator,
+    /// The latest record, when the retention keeps no frame.
+    latest: Option<FrameRecord>,
+    prev_key: Option<(Mode, VerdictKind, u32)>,
     pending: Vec<(f64, Action)>,
     targets: Vec<ServoTarget>,
-    open_interval: Option<usize>,
+    /// The truly stuck interval in progress, and whether it is the timeline's last.
+    open_interval: Option<(StuckInterval, bool)>,
     last_barrier_end: Option<f64>,
     truth: GroundTruth,
     end: Option<EndReason>,
     wall: Duration,
+    frame_period: Duration,
 }
 
 impl std::fmt::Debug for ClosedLoop {
@@ -341,6 +388,16 @@ impl ClosedLoop {
     /// driving at time 0 and the first frame is judged. Refused with the reason if the
     /// configuration is invalid or a device cannot be opened.
     pub fn new(config: SimConfig) -> Result<Self> {
+        Self::build(config, None)
+    }
+
+    /// As [`ClosedLoop::new`], streaming every record to `sink` from the first frame on (see
+    /// [`crate::stream`]).
+    pub fn with_sink(config: SimConfig, sink: impl TimelineSink + 'static) -> Result<Self> {
+        Self::build(config, Some(Box::new(sink)))
+    }
+
+    fn build(config: SimConfig, sink: Option<Box<dyn TimelineSink>>) -> Result<Self> {
         let wall_start = Instant::now();
         config.validate()?;
         let gait = config.gait.load()?;
@@ -380,7 +437,7 @@ impl ClosedLoop {
         let servos = EmulatedServos::spawn(shared.clone())?;
         let roboclaw_config = RoboClawConfig {
             policy: RequestPolicy {
-                deadline: SIM_REPLY_DEADLINE,
+                deadline: config.reply_deadline,
                 ..RequestPolicy::ROBOCLAW
             },
             ..RoboClawConfig::default()
@@ -391,7 +448,7 @@ impl ClosedLoop {
         let home = gait.initial_targets(&limits).map_err(Error::device)?;
         let servo_config = Ssc32Config {
             policy: RequestPolicy {
-                deadline: SIM_REPLY_DEADLINE,
+                deadline: config.reply_deadline,
                 ..RequestPolicy::SSC32
             },
             ..Ssc32Config::new(limits.clone(), home)
@@ -422,6 +479,12 @@ impl ClosedLoop {
             legs_deployed: false,
             stuck: false,
         };
+        let acc = MetricsAccumulator::new(
+            pipeline.params().detector.tau,
+            config.metrics,
+            config.course.start_x,
+        );
+        let frame_period = Duration::from_secs_f64(1.0 / config.fps);
         let mut cl = ClosedLoop {
             motor_driver,
             servo_driver,
@@ -435,6 +498,11 @@ impl ClosedLoop {
             limits,
             config,
             timeline: Timeline::default(),
+            sink: sink.map(Mutex::new),
+            counters: Counters::default(),
+            acc,
+            latest: None,
+            prev_key: None,
             pending: Vec::new(),
             targets: Vec::new(),
             open_interval: None,
@@ -442,6 +510,7 @@ impl ClosedLoop {
             truth,
             end: None,
             wall: Duration::ZERO,
+            frame_period,
         };
         let actions = cl.controller.start(0.0).map_err(Error::device)?;
         cl.carry_out(&actions, 0.0)?;
@@ -451,7 +520,9 @@ impl ClosedLoop {
     }
 
     /// Advances the simulation to the next camera frame and judges it; returns its record, or
-    /// `None` once the run has ended (see [`ClosedLoop::end_reason`]).
+    /// `None` once the run has ended (see [`ClosedLoop::end_reason`]). Frames the camera
+    /// loses ([`SimConfig::frame_loss`]) are counted and stepped over; a run that ends on one
+    /// returns `None`.
     pub fn step_frame(&mut self) -> Result<Option<&FrameRecord>> {
         if self.end.is_some() {
             return Ok(None);
@@ -464,17 +535,54 @@ impl ClosedLoop {
             self.motors
                 .write_encoders(&report.truth, self.twin.clock().dt())?;
             self.truth = report.truth;
-            self.track_truth();
+            self.track_truth()?;
             if report.new_frame {
-                self.judge_frame(now)?;
-                break;
+                let index = self.twin.frames_rendered().saturating_sub(1);
+                if !self.camera_loses(index) {
+                    self.judge_frame(now)?;
+                    break;
+                }
+                self.counters.frames += 1;
+                self.counters.frames_dropped += 1;
+                if let Some(sink) = sink_of(&mut self.sink) {
+                    sink.dropped(index, now).map_err(sink_err)?;
+                }
+                if self.check_end()? {
+                    self.wall += wall_start.elapsed();
+                    return Ok(None);
+                }
             }
             let actions = self.controller.tick(now).map_err(Error::device)?;
             self.carry_out(&actions, now)?;
         }
-        self.check_end();
-        self.wall += wall_start.elapsed();
-        Ok(self.timeline.frames.last())
+        self.check_end()?;
+        let spent = wall_start.elapsed();
+        if spent > self.frame_period {
+            self.counters.frames_overrun += 1;
+        }
+        self.wall += spent;
+        Ok(self.latest())
+    }
+
+    /// Whether the camera loses frame `index` (never the first).
+    fn camera_loses(&self, index: u64) -> bool {
+        if self.config.frame_loss <= 0.0 || index == 0 {
+            return false;
+        }
+        let h = crate::hash::mix64(
+            self.config.seed.rotate_left(17) ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        );
+        ((h >> 11) as f64 / (1u64 << 53) as f64) < self.config.frame_loss
+    }
+
+    /// The latest judged frame's record (whatever the retention keeps).
+    pub fn latest(&self) -> Option<&FrameRecord> {
+        self.timeline.frames.back().or(self.latest.as_ref())
+    }
+
+    /// What has been counted so far.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
     }
 
     /// Runs to the end and returns the results.
@@ -488,7 +596,7 @@ impl ClosedLoop {
     pub fn finish(mut self) -> Result<SimRun> {
         if self.end.is_none() {
             self.end = Some(EndReason::TimeLimit);
-            self.push_event(self.twin.now(), EventKind::Ended(EndReason::TimeLimit));
+            self.push_event(self.twin.now(), EventKind::Ended(EndReason::TimeLimit))?;
         }
         let enc = self
             .motor_driver
@@ -496,20 +604,23 @@ impl ClosedLoop {
             .encoders()
             .map_err(Error::device)?;
         let odometry = (enc.left + enc.right) as f64 / 2.0 / self.config.rover.counts_per_metre;
-        let metrics = crate::metrics::compute(
-            &self.timeline,
-            self.pipeline.params().detector.tau,
-            &self.config.metrics,
-            self.config.course.start_x,
-            odometry,
-        );
+        let open = self.open_interval.map(|(iv, _)| iv);
+        let metrics = self.acc.clone().finish(open.as_ref(), odometry);
+        let end = self.end.unwrap_or(EndReason::TimeLimit);
+        if let Some(sink) = sink_of(&mut self.sink) {
+            if let Some(iv) = &open {
+                sink.stuck_interval(iv).map_err(sink_err)?;
+            }
+            sink.end(end, &self.counters, &metrics).map_err(sink_err)?;
+        }
         Ok(SimRun {
             course: self.config.course.name.clone(),
             gait: self.gait.name().to_string(),
             seed: self.config.seed,
             timeline: std::mem::take(&mut self.timeline),
             metrics,
-            end: self.end.unwrap_or(EndReason::TimeLimit),
+            counters: self.counters,
+            end,
         })
     }
 
@@ -543,7 +654,7 @@ impl ClosedLoop {
         &self.controller
     }
 
-    /// The timeline so far.
+    /// The timeline so far (as far as [`SimConfig::retention`] keeps it).
     pub fn timeline(&self) -> &Timeline {
         &self.timeline
     }
@@ -573,34 +684,117 @@ impl ClosedLoop {
         &self.truth
     }
 
-    fn push_event(&mut self, time: f64, kind: EventKind) {
-        self.timeline.events.push(Event { time, kind });
+    fn push_event(&mut self, time: f64, kind: EventKind) -> Result<()> {
+        let event = Event { time, kind };
+        self.counters.events += 1;
+        match kind {
+            EventKind::Transition(t) => {
+                self.counters.transitions += 1;
+                self.acc.on_transition(&t);
+            }
+            EventKind::GaveUp { .. } => self.acc.on_gave_up(),
+            _ => {}
+        }
+        if let Some(sink) = sink_of(&mut self.sink) {
+            sink.event(&event).map_err(sink_err)?;
+        }
+        let events = &mut self.timeline.events;
+        match self.config.retention.change_bound() {
+            None => events.push(event),
+            Some(0) => {}
+            Some(bound) => {
+                if events.len() >= bound {
+                    events.remove(0);
+                }
+                events.push(event);
+            }
+        }
+        Ok(())
     }
 
     /// Opens and closes the truly stuck intervals from the latest step's truth.
-    fn track_truth(&mut self) {
+    fn track_truth(&mut self) -> Result<()> {
         let t = self.truth.time;
         match (self.truth.stuck, self.open_interval) {
             (true, None) => {
-                if self.timeline.stuck_intervals.is_empty() {
+                if self.counters.stuck_intervals == 0 {
                     let x = self.truth.x;
-                    self.push_event(t, EventKind::FirstTrulyStuck { x });
+                    self.push_event(t, EventKind::FirstTrulyStuck { x })?;
                 }
-                self.open_interval = Some(self.timeline.stuck_intervals.len());
-                self.timeline.stuck_intervals.push(StuckInterval {
+                self.counters.stuck_intervals += 1;
+                let iv = StuckInterval {
                     start: t,
                     end: None,
                     detected_at: None,
-                });
+                };
+                let intervals = &mut self.timeline.stuck_intervals;
+                let kept = match self.config.retention.change_bound() {
+                    None => true,
+                    Some(0) => false,
+                    Some(bound) => {
+                        if intervals.len() >= bound {
+                            intervals.remove(0);
+                        }
+                        true
+                    }
+                };
+                if kept {
+                    intervals.push(iv);
+                }
+                self.open_interval = Some((iv, kept));
             }
-            (false, Some(i)) => {
-                if let Some(iv) = self.timeline.stuck_intervals.get_mut(i) {
-                    iv.end = Some(t);
+            (false, Some((mut iv, kept))) => {
+                iv.end = Some(t);
+                if kept && let Some(last) = self.timeline.stuck_intervals.last_mut() {
+                    *last = iv;
+                }
+                self.acc.on_interval_closed(&iv);
+                if let Some(sink) = sink_of(&mut self.sink) {
+                    sink.stuck_interval(&iv).map_err(sink_err)?;
                 }
                 self.open_interval = None;
             }
             _ => {}
         }
+        Ok(())
+    }
+
+    /// Records a judged frame: counters, metrics, sink, and the timeline as far as kept.
+    fn record(&mut self, record: FrameRecord) -> Result<()> {
+        self.counters.frames += 1;
+        self.counters.frames_judged += 1;
+        self.counters.verdicts.add(record.verdict.kind);
+        self.counters.deployments = u64::from(record.deployments);
+        self.acc.on_frame(&record);
+        if let Some(sink) = sink_of(&mut self.sink) {
+            sink.frame(&record).map_err(sink_err)?;
+        }
+        let key = change_key(&record);
+        let changed = self.prev_key != Some(key);
+        self.prev_key = Some(key);
+        let retention = self.config.retention;
+        if retention != Retention::All
+            && changed
+            && let Some(bound) = retention.change_bound().filter(|&b| b > 0)
+        {
+            let kept = &mut self.timeline.recent_changes;
+            if kept.len() >= bound {
+                kept.pop_front();
+            }
+            kept.push_back(record.clone());
+        }
+        match retention.frame_bound() {
+            None => self.timeline.frames.push_back(record),
+            Some(0) => self.latest = Some(record),
+            Some(bound) => {
+                let frames = &mut self.timeline.frames;
+                if frames.len() >= bound {
+                    frames.pop_front();
+                }
+                frames.push_back(record);
+            }
+        }
+        Ok(())
     }
 
     /// Judges the twin's current frame at `now`, acts on the verdict and records the frame.
@@ -611,12 +805,13 @@ impl ClosedLoop {
             .map_err(Error::vision)?
             .verdict;
         if verdict.kind == VerdictKind::Stuck {
-            if let Some(iv) = self
-                .open_interval
-                .and_then(|i| self.timeline.stuck_intervals.get_mut(i))
+            if let Some((iv, kept)) = &mut self.open_interval
                 && iv.detected_at.is_none()
             {
                 iv.detected_at = Some(now);
+                if *kept && let Some(last) = self.timeline.stuck_intervals.last_mut() {
+                    *last = *iv;
+                }
             }
             if self.timeline.detection.is_none()
                 && let (Some(report), Some(mask)) =
@@ -633,7 +828,7 @@ impl ClosedLoop {
                     truth: self.truth,
                 });
                 let x = self.truth.x;
-                self.push_event(now, EventKind::FirstStuckVerdict { x });
+                self.push_event(now, EventKind::FirstStuckVerdict { x })?;
             }
         }
         let actions = self
@@ -645,6 +840,7 @@ impl ClosedLoop {
         // coming while the wheels run.
         let _ = self.motor_driver.poll_at(self.clock.now());
         let record = FrameRecord {
+            index: self.twin.frames_rendered().saturating_sub(1),
             time: now,
             mode: self.controller.mode(),
             verdict,
@@ -652,8 +848,7 @@ impl ClosedLoop {
             deployments: self.controller.total_deployments(),
             actions: std::mem::take(&mut self.pending),
         };
-        self.timeline.frames.push(record);
-        Ok(())
+        self.record(record)
     }
 
     /// Carries out the controller's actions on the drivers at `now`.
@@ -680,23 +875,24 @@ impl ClosedLoop {
                 }
                 Action::ResetDetector => {
                     self.pipeline.reset_detector();
-                    self.push_event(now, EventKind::DetectorReset);
+                    self.push_event(now, EventKind::DetectorReset)?;
                 }
                 Action::GiveUp { deployments } => {
-                    self.push_event(now, EventKind::GaveUp { deployments });
+                    self.push_event(now, EventKind::GaveUp { deployments })?;
                     self.end = Some(EndReason::GaveUp);
                 }
             }
+            self.counters.actions.add(&action);
             self.pending.push((now, action));
         }
         for t in self.controller.take_transitions() {
-            self.push_event(t.time, EventKind::Transition(t));
+            self.push_event(t.time, EventKind::Transition(t))?;
         }
         Ok(())
     }
 
-    /// Ends the run when a stop condition holds.
-    fn check_end(&mut self) {
+    /// Ends the run when a stop condition holds; whether it has ended.
+    fn check_end(&mut self) -> Result<bool> {
         let now = self.twin.now();
         let x = self.truth.x;
         let driving = self.controller.mode() == Mode::Driving;
@@ -716,7 +912,19 @@ impl ClosedLoop {
         };
         if let Some(r) = reason {
             self.end = Some(r);
-            self.push_event(now, EventKind::Ended(r));
+            self.push_event(now, EventKind::Ended(r))?;
         }
+        Ok(reason.is_some())
     }
+}
+
+/// The loop's sink, if it has one (see [`ClosedLoop`]'s field).
+fn sink_of(sink: &mut Option<Mutex<Box<dyn TimelineSink>>>) -> Option<&mut Box<dyn TimelineSink>> {
+    sink.as_mut()
+        .map(|m| m.get_mut().unwrap_or_else(|p| p.into_inner()))
+}
+
+/// A sink's I/O error as [`Error::Sink`].
+fn sink_err(e: std::io::Error) -> Error {
+    Error::Sink(e.to_string())
 }

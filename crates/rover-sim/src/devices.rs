@@ -48,6 +48,13 @@ use std::time::Duration;
 /// The RoboClaw's packet-serial address in the twin.
 pub const ROBOCLAW_ADDRESS: u8 = 0x80;
 
+/// Commands of the RoboClaw emulator's log ([`RoboClawState::commands`]) the twin keeps: the
+/// latest this many to twice this many. The emulator logs every valid command it receives; on
+/// a long run the log would grow without end (a drive refresh every half second).
+///
+/// [`RoboClawState::commands`]: rover_hal::emulator::roboclaw::RoboClawState::commands
+pub const MOTOR_COMMAND_LOG: usize = 1024;
+
 /// A RoboClaw emulator as the twin's motor source: M1 drives the left wheels, M2 the right.
 pub struct EmulatedMotors {
     emu: Emulator<RoboClawModel>,
@@ -103,15 +110,22 @@ impl EmulatedMotors {
     }
 
     /// Writes the wheels' rotation over a step of `dt` seconds (from
-    /// [`GroundTruth::wheel_speed`]) into the emulator's encoders. Refused if `dt` is not finite
-    /// and positive.
+    /// [`GroundTruth::wheel_speed`]) into the emulator's encoders, and trims the emulator's
+    /// command log to its latest [`MOTOR_COMMAND_LOG`] commands once it holds twice as many.
+    /// Refused if `dt` is not finite and positive.
     pub fn write_encoders(&mut self, truth: &GroundTruth, dt: f64) -> Result<()> {
         crate::error::positive("dt", dt)?;
         for (e, v) in self.encoder.iter_mut().zip(truth.wheel_speed) {
             *e += v * dt * self.counts_per_metre;
         }
         let counts = self.encoder;
-        self.emu.with_model(|m| m.state.encoder = counts);
+        self.emu.with_model(|m| {
+            m.state.encoder = counts;
+            let log = &mut m.state.commands;
+            if log.len() > 2 * MOTOR_COMMAND_LOG {
+                log.drain(..log.len() - MOTOR_COMMAND_LOG);
+            }
+        });
         Ok(())
     }
 }

@@ -41,6 +41,9 @@ pub enum Error {
     /// The vision pipeline refused a frame.
     #[error("vision: {0}")]
     Vision(String),
+    /// The timeline sink could not take a record (e.g. the disk is full).
+    #[error("timeline sink: {0}")]
+    Sink(String),
 }
 
 impl Error {

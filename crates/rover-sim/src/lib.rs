@@ -18,6 +18,8 @@
 //! - [`closed_loop`]: camera, vision, verdict, reconfiguration, the real drivers over
 //!   pseudo-terminals, emulators, physics: [`closed_loop::ClosedLoop`] and its
 //!   [`timeline::Timeline`] and [`metrics::Metrics`].
+//! - [`stream`]: the timeline streamed out as the run goes (JSON Lines), for runs too long to
+//!   hold it ([`timeline::Retention`] bounds what is kept).
 //! - [`experiment`]: the thesis's Tables 3 and 4 (terrains x lighting x trials x gaits), as
 //!   CSV or a markdown table.
 //!
@@ -47,6 +49,7 @@ pub mod metrics;
 pub mod physics;
 pub mod render;
 pub mod sim;
+pub mod stream;
 pub mod timeline;
 
 pub use error::{Error, Result};

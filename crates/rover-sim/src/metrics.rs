@@ -16,10 +16,14 @@
 //! - **Continued progress** (the thesis's last column): the controller did not give up, the
 //!   last deployment (if any) was over, and afterwards the rover drove at least
 //!   [`MetricParams::progress_m`] on its wheels and was not truly stuck at the end.
+//!
+//! [`compute`] finds them in a whole [`Timeline`]; a [`MetricsAccumulator`] fed as the run goes
+//! (what [`ClosedLoop`](crate::closed_loop::ClosedLoop) does) finds the same values without
+//! keeping the frames.
 
 use crate::error::{Result, non_negative, positive};
-use crate::timeline::{EventKind, Timeline};
-use rover_hal::reconfig::{Action, Cause};
+use crate::timeline::{EventKind, FrameRecord, StuckInterval, Timeline};
+use rover_hal::reconfig::{Action, Cause, Mode, Transition};
 use terrain_core::motion::VerdictKind;
 
 /// Thresholds of the metrics. `Default`: 0.02 m/s, 2 s, 0.1 m.
@@ -109,7 +113,7 @@ pub fn compute(
     wheel_odometry_m: f64,
 ) -> Metrics {
     let frames = &timeline.frames;
-    let last = frames.last();
+    let last = frames.back();
     let end_time = last.map_or(0.0, |r| r.time);
     let end_x = last.map_or(start_x, |r| r.truth.x);
     let x_at = |t: f64| {
@@ -220,6 +224,234 @@ pub fn compute(
     }
 }
 
+/// The metrics computed as a run goes, in constant memory: feed it every frame record
+/// ([`on_frame`](Self::on_frame)), transition ([`on_transition`](Self::on_transition)), giving
+/// up ([`on_gave_up`](Self::on_gave_up)) and ended truly stuck interval
+/// ([`on_interval_closed`](Self::on_interval_closed)) in the order they happen, then
+/// [`finish`](Self::finish). The result equals [`compute`] on the timeline of everything fed.
+///
+/// The lookups [`compute`] makes ("the first frame at or after time t") are answered by the
+/// first frame fed after the transition whose time is at or after t: a transition is fed
+/// before the frame it happened at (as the closed loop does).
+///
+/// ```
+/// use rover_sim::metrics::{MetricParams, MetricsAccumulator, compute};
+/// use rover_sim::timeline::Timeline;
+///
+/// let acc = MetricsAccumulator::new(5.0, MetricParams::default(), 0.0);
+/// let empty = acc.finish(None, 0.0);
+/// assert_eq!(empty, compute(&Timeline::default(), 5.0, &MetricParams::default(), 0.0, 0.0));
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsAccumulator {
+    tau: f64,
+    params: MetricParams,
+    start_x: f64,
+    frames: usize,
+    last: Option<LastFrame>,
+    deployments: u32,
+    false_deployments: u32,
+    /// Verdict times of deployments waiting for the first frame at or after them.
+    pending_deployments: Vec<f64>,
+    /// The latest retraction: its time and, once a frame at or after it came, that frame's x.
+    last_retract: Option<(f64, Option<f64>)>,
+    gave_up: bool,
+    legs_deployed: bool,
+    false_stuck: usize,
+    false_run_start: Option<f64>,
+    longest_false_stuck_run_s: Option<f64>,
+    unknown: usize,
+    closed_intervals: usize,
+    closed_stuck_s: f64,
+    latency_sum: f64,
+    latency_count: usize,
+    latency_max: Option<f64>,
+    missed_closed: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastFrame {
+    time: f64,
+    x: f64,
+    mode: Mode,
+    stuck: bool,
+}
+
+impl MetricsAccumulator {
+    /// An accumulator for a run with the detector's `tau`, the thresholds `params`, starting at
+    /// `start_x`.
+    pub fn new(tau: f64, params: MetricParams, start_x: f64) -> Self {
+        MetricsAccumulator {
+            tau,
+            params,
+            start_x,
+            frames: 0,
+            last: None,
+            deployments: 0,
+            false_deployments: 0,
+            pending_deployments: Vec::new(),
+            last_retract: None,
+            gave_up: false,
+            legs_deployed: false,
+            false_stuck: 0,
+            false_run_start: None,
+            longest_false_stuck_run_s: None,
+            unknown: 0,
+            closed_intervals: 0,
+            closed_stuck_s: 0.0,
+            latency_sum: 0.0,
+            latency_count: 0,
+            latency_max: None,
+            missed_closed: 0,
+        }
+    }
+
+    /// The next frame record, in time order.
+    pub fn on_frame(&mut self, r: &FrameRecord) {
+        self.frames += 1;
+        let stuck = r.truth.stuck;
+        let mut unresolved = 0;
+        for i in 0..self.pending_deployments.len() {
+            let t = self.pending_deployments[i];
+            if r.time >= t {
+                if !stuck {
+                    self.false_deployments += 1;
+                }
+            } else {
+                self.pending_deployments[unresolved] = t;
+                unresolved += 1;
+            }
+        }
+        self.pending_deployments.truncate(unresolved);
+        if let Some((t, x @ None)) = &mut self.last_retract
+            && r.time >= *t
+        {
+            *x = Some(r.truth.x);
+        }
+        if r.actions
+            .iter()
+            .any(|(_, a)| matches!(a, Action::DeployLegs { .. }))
+        {
+            self.legs_deployed = true;
+        }
+        if r.verdict.kind == VerdictKind::Stuck && r.truth.speed.abs() >= self.params.moving_speed {
+            self.false_stuck += 1;
+            let start = *self.false_run_start.get_or_insert(r.time);
+            let span = r.time - start;
+            self.longest_false_stuck_run_s =
+                Some(self.longest_false_stuck_run_s.map_or(span, |l| l.max(span)));
+        } else {
+            self.false_run_start = None;
+        }
+        if r.verdict.kind == VerdictKind::Unknown {
+            self.unknown += 1;
+        }
+        self.last = Some(LastFrame {
+            time: r.time,
+            x: r.truth.x,
+            mode: r.mode,
+            stuck,
+        });
+    }
+
+    /// A transition the controller logged (before the frame it happened at).
+    pub fn on_transition(&mut self, t: &Transition) {
+        match t.cause {
+            Cause::Stuck { verdict_time, .. } => {
+                self.deployments += 1;
+                self.pending_deployments.push(verdict_time);
+            }
+            Cause::LegsRetracted => self.last_retract = Some((t.time, None)),
+            _ => {}
+        }
+    }
+
+    /// The controller gave up.
+    pub fn on_gave_up(&mut self) {
+        self.gave_up = true;
+    }
+
+    /// A truly stuck interval that has ended (its `end` is set), in time order.
+    pub fn on_interval_closed(&mut self, iv: &StuckInterval) {
+        self.closed_intervals += 1;
+        self.add_interval(iv, None);
+    }
+
+    fn add_interval(&mut self, iv: &StuckInterval, run_end: Option<f64>) -> bool {
+        let duration = iv.duration(run_end.unwrap_or(f64::NAN));
+        self.closed_stuck_s += duration;
+        if let Some(l) = iv.latency() {
+            self.latency_sum += l;
+            self.latency_count += 1;
+            self.latency_max = Some(self.latency_max.map_or(l, |m| m.max(l)));
+        }
+        let limit = self.tau + self.params.missed_margin_s;
+        let missed = duration > limit && iv.latency().is_none_or(|l| l > limit);
+        if missed && run_end.is_none() {
+            self.missed_closed += 1;
+        }
+        missed
+    }
+
+    /// Frames fed so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// The metrics: `open` is the truly stuck interval still open at the end (if any), and
+    /// `wheel_odometry_m` the encoders' mean travel.
+    pub fn finish(mut self, open: Option<&StuckInterval>, wheel_odometry_m: f64) -> Metrics {
+        let end_time = self.last.map_or(0.0, |l| l.time);
+        let end_x = self.last.map_or(self.start_x, |l| l.x);
+        // Deployments whose verdict time no frame reached: as `compute`, not truly stuck.
+        self.false_deployments += self.pending_deployments.len() as u32;
+        self.pending_deployments.clear();
+        let mut stuck_intervals = self.closed_intervals;
+        let mut missed_stuck = self.missed_closed;
+        if let Some(iv) = open {
+            stuck_intervals += 1;
+            if self.add_interval(iv, Some(end_time)) {
+                missed_stuck += 1;
+            }
+        }
+        let legs_out_at_end = self
+            .last
+            .is_some_and(|l| l.mode.legs_active() || l.mode == Mode::StoppingWheels);
+        let from = if self.deployments > 0 {
+            self.last_retract.map(|(_, x)| x.unwrap_or(end_x))
+        } else {
+            Some(self.start_x)
+        };
+        let stuck_at_end = self.last.is_some_and(|l| l.stuck);
+        let continued_progress = !self.gave_up
+            && !legs_out_at_end
+            && !stuck_at_end
+            && from.is_some_and(|x0| end_x - x0 >= self.params.progress_m);
+        Metrics {
+            start_x: self.start_x,
+            end_x,
+            duration_s: end_time,
+            wheels_stopped: self.deployments > 0,
+            legs_deployed: self.legs_deployed,
+            deployments: self.deployments,
+            continued_progress,
+            gave_up: self.gave_up,
+            frames: self.frames,
+            stuck_intervals,
+            truly_stuck_s: self.closed_stuck_s,
+            detection_latency_mean_s: (self.latency_count > 0)
+                .then(|| self.latency_sum / self.latency_count as f64),
+            detection_latency_max_s: self.latency_max,
+            false_stuck_verdicts: self.false_stuck,
+            false_deployments: self.false_deployments,
+            longest_false_stuck_run_s: self.longest_false_stuck_run_s,
+            missed_stuck,
+            unknown_verdicts: self.unknown,
+            wheel_odometry_m,
+        }
+    }
+}
+
 impl std::fmt::Display for Metrics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let yn = |b: bool| if b { "yes" } else { "no" };
@@ -268,6 +500,7 @@ mod tests {
 
     fn frame(time: f64, x: f64, speed: f64, stuck: bool, kind: VerdictKind) -> FrameRecord {
         FrameRecord {
+            index: 0,
             time,
             mode: Mode::Driving,
             verdict: Verdict::new(kind, time),
@@ -302,7 +535,8 @@ mod tests {
                 frame(10.0, 1.0, 0.15, false, VerdictKind::Stuck), // false stuck
                 frame(12.0, 1.2, 0.01, false, VerdictKind::Stuck), // too slow to count
                 frame(100.0, 2.0, 0.0, true, VerdictKind::Moving),
-            ],
+            ]
+            .into(),
             stuck_intervals: vec![
                 iv(20.0, Some(25.2), Some(25.1)), // detected after 5.1 s
                 iv(30.0, Some(45.0), Some(38.0)), // detected after 8 s > tau + 2: missed

@@ -4,9 +4,17 @@
 //! the camera frame of the first Stuck verdict ([`DetectionSnapshot`]) for a figure.
 //!
 //! Every time is simulated time (seconds) from the twin's clock.
+//!
+//! How much of it a [`ClosedLoop`](crate::closed_loop::ClosedLoop) keeps in memory is its
+//! [`Retention`]: everything (the default, for the plots of a short run), the latest frames
+//! and changes, or no frame at all. Whatever is kept, the [`Counters`] count everything, the
+//! metrics are computed as the run goes, and a [`TimelineSink`](crate::stream::TimelineSink)
+//! can be handed every record as it is made ([`crate::stream`]).
 
+use crate::error::{Error, Result};
 use crate::physics::GroundTruth;
 use rover_hal::reconfig::{Action, Mode, Transition};
+use std::collections::VecDeque;
 use terrain_core::frame::GrayImage;
 use terrain_core::ground::GroundSignature;
 use terrain_core::horizon::Horizon;
@@ -16,6 +24,9 @@ use terrain_core::regions::Region;
 /// One camera frame of the closed loop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameRecord {
+    /// The camera frame's index: 0 for the first frame, one more for each frame the camera
+    /// delivered since (dropped frames included, see [`Counters::frames_dropped`]).
+    pub index: u64,
     /// Simulated time of the frame (s).
     pub time: f64,
     /// The controller's mode after it judged the frame.
@@ -215,14 +226,21 @@ pub struct DetectionSnapshot {
     pub truth: GroundTruth,
 }
 
-/// Everything a run recorded.
+/// Everything a run recorded (all of it under [`Retention::All`], what the retention keeps
+/// otherwise).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Timeline {
-    /// One record per camera frame, in time order.
-    pub frames: Vec<FrameRecord>,
-    /// Events in time order.
+    /// One record per judged camera frame, in time order (under a bounded [`Retention`], the
+    /// latest ones).
+    pub frames: VecDeque<FrameRecord>,
+    /// Under a bounded [`Retention`]: the latest frames at which the mode, the verdict's kind or
+    /// the number of deployments changed, in time order, also those that have left
+    /// [`Timeline::frames`]. Empty under [`Retention::All`] (see [`Timeline::changes`]).
+    pub recent_changes: VecDeque<FrameRecord>,
+    /// Events in time order (under a bounded [`Retention`], the latest ones).
     pub events: Vec<Event>,
-    /// The truly stuck intervals, in time order.
+    /// The truly stuck intervals, in time order (under a bounded [`Retention`], the latest
+    /// ones).
     pub stuck_intervals: Vec<StuckInterval>,
     /// The first Stuck verdict's frame, if there was one.
     pub detection: Option<DetectionSnapshot>,
@@ -230,7 +248,9 @@ pub struct Timeline {
 
 impl Timeline {
     /// The frames at which the mode, the verdict's kind or the number of deployments changed
-    /// (the first frame included): a short timeline to print.
+    /// (the first frame included): a short timeline to print. Found in
+    /// [`Timeline::frames`]; under a bounded [`Retention`], [`Timeline::recent_changes`] holds
+    /// the changes the loop saw, beyond the frames kept.
     pub fn changes(&self) -> impl Iterator<Item = &FrameRecord> + '_ {
         let mut prev: Option<(Mode, VerdictKind, u32)> = None;
         self.frames.iter().filter(move |r| {
@@ -252,5 +272,210 @@ impl Timeline {
     /// Every action carried out, with the simulated time it was carried out at.
     pub fn actions(&self) -> impl Iterator<Item = &(f64, Action)> + '_ {
         self.frames.iter().flat_map(|r| r.actions.iter())
+    }
+}
+
+/// The key a frame "changes" on (see [`Timeline::changes`]).
+pub(crate) fn change_key(r: &FrameRecord) -> (Mode, VerdictKind, u32) {
+    (r.mode, r.verdict.kind, r.deployments)
+}
+
+/// How much of the timeline a closed loop keeps in memory. The [`Counters`], the metrics and a
+/// [`TimelineSink`](crate::stream::TimelineSink) see everything whatever is kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Retention {
+    /// Every frame record, event and truly stuck interval (the default: the plots of a short
+    /// run need them all). Memory grows with the run.
+    #[default]
+    All,
+    /// The latest `frames` frame records ([`Timeline::frames`]), the latest `changes` frames at
+    /// which something changed ([`Timeline::recent_changes`]), and the latest `changes` events
+    /// and truly stuck intervals. Memory stays bounded however long the run.
+    Recent {
+        /// Frame records kept.
+        frames: usize,
+        /// Changed frames kept; also the number of events and of stuck intervals kept.
+        changes: usize,
+    },
+    /// No frame record, event or stuck interval (the detection snapshot is still kept): for a
+    /// run that streams its timeline.
+    None,
+}
+
+impl Retention {
+    /// Largest bound [`Retention::Recent`] accepts for either field (10 million).
+    pub const MAX: usize = 10_000_000;
+
+    /// Refused if a bound of [`Retention::Recent`] is 0 or above [`Retention::MAX`] (use
+    /// [`Retention::None`] to keep nothing).
+    pub fn validate(&self) -> Result<()> {
+        if let Retention::Recent { frames, changes } = *self {
+            for (name, v) in [("retention.frames", frames), ("retention.changes", changes)] {
+                if v == 0 || v > Self::MAX {
+                    return Err(Error::param(
+                        name,
+                        v,
+                        "must be in [1, 10000000] (Retention::None keeps nothing)",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// How many frame records are kept (`None`: all).
+    pub fn frame_bound(&self) -> Option<usize> {
+        match *self {
+            Retention::All => None,
+            Retention::Recent { frames, .. } => Some(frames),
+            Retention::None => Some(0),
+        }
+    }
+
+    /// How many changed frames, events and stuck intervals are kept (`None`: all).
+    pub fn change_bound(&self) -> Option<usize> {
+        match *self {
+            Retention::All => None,
+            Retention::Recent { changes, .. } => Some(changes),
+            Retention::None => Some(0),
+        }
+    }
+}
+
+/// Verdicts by kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct VerdictCounts {
+    /// Moving.
+    pub moving: u64,
+    /// Stuck.
+    pub stuck: u64,
+    /// Unknown.
+    pub unknown: u64,
+}
+
+impl VerdictCounts {
+    /// One more of `kind`.
+    pub fn add(&mut self, kind: VerdictKind) {
+        match kind {
+            VerdictKind::Moving => self.moving += 1,
+            VerdictKind::Stuck => self.stuck += 1,
+            VerdictKind::Unknown => self.unknown += 1,
+        }
+    }
+
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.moving + self.stuck + self.unknown
+    }
+}
+
+/// The controller's actions carried out, by kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ActionCounts {
+    /// [`Action::Drive`].
+    pub drive: u64,
+    /// [`Action::StopWheels`].
+    pub stop_wheels: u64,
+    /// [`Action::DeployLegs`].
+    pub deploy_legs: u64,
+    /// [`Action::GaitStep`].
+    pub gait_step: u64,
+    /// [`Action::RetractLegs`].
+    pub retract_legs: u64,
+    /// [`Action::ResetDetector`].
+    pub reset_detector: u64,
+    /// [`Action::GiveUp`].
+    pub give_up: u64,
+}
+
+impl ActionCounts {
+    /// One more of `action`'s kind.
+    pub fn add(&mut self, action: &Action) {
+        let n = match action {
+            Action::Drive { .. } => &mut self.drive,
+            Action::StopWheels => &mut self.stop_wheels,
+            Action::DeployLegs { .. } => &mut self.deploy_legs,
+            Action::GaitStep { .. } => &mut self.gait_step,
+            Action::RetractLegs { .. } => &mut self.retract_legs,
+            Action::ResetDetector => &mut self.reset_detector,
+            Action::GiveUp { .. } => &mut self.give_up,
+        };
+        *n += 1;
+    }
+
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.drive
+            + self.stop_wheels
+            + self.deploy_legs
+            + self.gait_step
+            + self.retract_legs
+            + self.reset_detector
+            + self.give_up
+    }
+}
+
+/// What a closed loop counted: everything, whatever its [`Retention`] keeps.
+///
+/// A camera frame is **dropped** when the camera delivered it but the loop did not judge it:
+/// the twin's camera loses it ([`SimConfig::frame_loss`](crate::closed_loop::SimConfig)), so
+/// the pipeline, the controller and the timeline never see it. Every delivered frame is either
+/// judged (one [`FrameRecord`]) or dropped, so `frames == frames_judged + frames_dropped`; an
+/// error in a frame ends the run with that error rather than dropping the frame silently.
+/// A frame **overran** when the loop spent more real time on it than the camera's frame
+/// period: a loop as slow as that on the rover would fall behind its camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counters {
+    /// Camera frames delivered (indices `0..frames`).
+    pub frames: u64,
+    /// Frames judged and recorded.
+    pub frames_judged: u64,
+    /// Frames dropped (see above).
+    pub frames_dropped: u64,
+    /// Frames whose real time exceeded the frame period (see above).
+    pub frames_overrun: u64,
+    /// Verdicts of the judged frames, by kind.
+    pub verdicts: VerdictCounts,
+    /// Actions carried out on the devices, by kind.
+    pub actions: ActionCounts,
+    /// Controller transitions logged.
+    pub transitions: u64,
+    /// Events recorded (transitions included).
+    pub events: u64,
+    /// Leg deployments (the controller's count).
+    pub deployments: u64,
+    /// Truly stuck intervals begun.
+    pub stuck_intervals: u64,
+}
+
+impl std::fmt::Display for Counters {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = &self.verdicts;
+        let a = &self.actions;
+        write!(
+            f,
+            "{} frames ({} judged, {} dropped, {} overran); verdicts: {} moving, {} stuck, {} \
+             unknown; actions: {} (drive {}, stop {}, deploy {}, step {}, retract {}, reset {}, \
+             give up {}); {} transitions, {} events, {} deployments, {} truly stuck intervals",
+            self.frames,
+            self.frames_judged,
+            self.frames_dropped,
+            self.frames_overrun,
+            v.moving,
+            v.stuck,
+            v.unknown,
+            a.total(),
+            a.drive,
+            a.stop_wheels,
+            a.deploy_legs,
+            a.gait_step,
+            a.retract_legs,
+            a.reset_detector,
+            a.give_up,
+            self.transitions,
+            self.events,
+            self.deployments,
+            self.stuck_intervals
+        )
     }
 }

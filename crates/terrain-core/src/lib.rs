@@ -57,6 +57,7 @@
 
 pub mod camera;
 pub mod convert;
+pub mod denoise;
 pub mod error;
 pub mod frame;
 mod fused;

@@ -10,6 +10,7 @@
 //! exactly (the tests check it on every dispatch level).
 
 use crate::camera::CameraModel;
+use crate::denoise::{Denoise, DenoiseParams, denoise_dispatch};
 use crate::error::Result;
 use crate::frame::{GrayImage, GrayView, LabelImage};
 use crate::fused::scan_ground;
@@ -21,8 +22,8 @@ use crate::regions::{Region, RegionParams, RegionScratch, label_runs};
 use crate::simd::{Dispatch, Kernels};
 use std::sync::{Mutex, OnceLock};
 
-/// Parameters of every stage; `Default` is the thesis's values throughout.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Parameters of every stage; `Default` is the thesis's values throughout (no denoising).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PipelineParams {
     /// The ground window (Eq. 2-3).
     pub ground: GroundParams,
@@ -37,10 +38,32 @@ pub struct PipelineParams {
     pub detector: DetectorParams,
     /// A camera model, to report landmark motion in metres as well as pixels.
     pub camera: Option<CameraModel>,
+    /// Denoising of noisy frames before the pixel tests: on a frame whose raw ground window is
+    /// noisy ([`DenoiseParams::filter_for`]), the filtered frame gives the signature, the
+    /// horizon, the landmarks, the regions' grey means and the display image. Default:
+    /// [`DenoiseParams::off`] (the thesis); [`DenoiseParams::default`] is the rule measured on
+    /// the twin (a 3x3 box on its 5 % light frames, never on 50 % and 100 %).
+    pub denoise: DenoiseParams,
     /// Keep the thesis's display image (Figure 8d) of each frame: one more pass per frame.
     pub display_image: bool,
     /// Keep a label image of the landmark regions: one more pass per frame.
     pub label_image: bool,
+}
+
+impl Default for PipelineParams {
+    fn default() -> Self {
+        PipelineParams {
+            ground: GroundParams::default(),
+            horizon: HorizonParams::default(),
+            landmarks: LandmarkParams::default(),
+            regions: RegionParams::default(),
+            detector: DetectorParams::default(),
+            camera: None,
+            denoise: DenoiseParams::off(),
+            display_image: false,
+            label_image: false,
+        }
+    }
 }
 
 /// What [`Pipeline::process`] found in one frame.
@@ -78,6 +101,8 @@ pub struct Pipeline {
     size: (usize, usize),
     display: Option<GrayImage>,
     labels: Option<LabelImage>,
+    /// The filtered frame, when the last frame was denoised.
+    denoised: Option<GrayImage>,
     scratch: RegionScratch,
     report: FrameReport,
     valid: bool,
@@ -94,6 +119,7 @@ impl Clone for Pipeline {
             size: self.size,
             display: self.display.clone(),
             labels: self.labels.clone(),
+            denoised: self.denoised.clone(),
             scratch: self.scratch.clone(),
             report: self.report.clone(),
             valid: self.valid,
@@ -107,6 +133,7 @@ impl Pipeline {
         params.ground.validate()?;
         params.horizon.validate()?;
         params.landmarks.validate()?;
+        params.denoise.validate()?;
         let detector = match params.camera {
             Some(camera) => ImmobilityDetector::with_camera(params.detector, camera)?,
             None => ImmobilityDetector::new(params.detector)?,
@@ -120,6 +147,7 @@ impl Pipeline {
             size: (0, 0),
             display: None,
             labels: None,
+            denoised: None,
             scratch: RegionScratch::default(),
             report: FrameReport {
                 timestamp: 0.0,
@@ -177,7 +205,23 @@ impl Pipeline {
         let (w, h) = (view.width(), view.height());
         let kernels = Kernels::new(self.dispatch)?;
         let p = &self.params;
-        let signature = ground_signature_with(view, &p.ground, kernels)?;
+        let mut signature = ground_signature_with(view, &p.ground, kernels)?;
+        let filter = p.denoise.filter_for(view, &signature, &p.ground)?;
+        if p.denoise.filter != Denoise::Off {
+            // Sized by the first frame, so that the first noisy frame allocates nothing.
+            match &mut self.denoised {
+                Some(buf) => buf.resize(w, h)?,
+                None => self.denoised = Some(GrayImage::new(w, h)?),
+            }
+        }
+        let view = match &mut self.denoised {
+            Some(buf) if filter != Denoise::Off => {
+                denoise_dispatch(view, buf, filter, self.dispatch)?;
+                signature = ground_signature_with(buf.view(), &p.ground, kernels)?;
+                buf.view()
+            }
+            _ => view,
+        };
         let horizon_test = p.horizon.pixel_test(&signature)?;
         let min_count = p.horizon.min_count(w)?;
         let test = p.landmarks.pixel_test(&signature)?;

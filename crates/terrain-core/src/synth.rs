@@ -338,7 +338,21 @@ impl Scene {
         let frame_key = mix64(frame_seed ^ 0xA076_1D64_78BD_642F);
         let sky = quantize(gain * p.sky_level as f64);
         let rock = quantize(gain * p.rock_level as f64);
+        // Each rock is projected once per frame and drawn only on the rows it can cover (the
+        // rocks in view sorted by their first row, an active list swept down the image): with
+        // 10 000 rocks at 1920x1080 a projection per rock and row took seconds a frame.
+        let mut spans = self.rock_spans(offset, p.height);
+        spans.sort_unstable_by_key(|s| s.0);
+        let mut next = 0usize;
+        let mut active: Vec<(usize, RockInView)> = Vec::new();
         for (v, row) in dst.rows_mut().enumerate() {
+            while let Some(&(top, bottom, view)) = spans.get(next)
+                && top <= v
+            {
+                active.push((bottom, view));
+                next += 1;
+            }
+            active.retain(|&(bottom, _)| bottom >= v);
             // A ground row is a line of constant forward distance; lateral position is linear
             // in the column.
             let ground = if self.is_backdrop(v) {
@@ -353,7 +367,7 @@ impl Scene {
                 None => row.fill(sky),
                 Some((g0, g1)) => {
                     self.texture_row(g0.x + offset, g0.y, g1.y - g0.y, row);
-                    self.draw_rocks_on_row(v, offset, rock, row);
+                    draw_rocks_on_row(active.iter().map(|(_, view)| view), v, rock, row);
                 }
             }
             noise_table.add_to(mix64(frame_key ^ v as u64), row);
@@ -394,30 +408,25 @@ impl Scene {
         }
     }
 
-    fn draw_rocks_on_row(&self, v: usize, offset: f64, level: u8, row: &mut [u8]) {
-        let vf = v as f64;
-        let last_col = row.len() as f64 - 1.0;
-        for r in &self.rocks {
-            let Some(view) = self.rock_in_view(r, offset) else {
-                continue;
-            };
-            let centre_row = view.foot_row - view.half_height;
-            let dy = (vf - centre_row) / view.half_height;
-            if dy.is_nan() || dy.abs() >= 1.0 {
-                continue;
-            }
-            let half = view.half_width * (1.0 - dy * dy).sqrt();
-            let lo = (view.u - half).ceil().max(0.0);
-            let hi = (view.u + half).floor().min(last_col);
-            if lo > hi {
-                continue;
-            }
-            // Both ends are in 0..width here.
-            let (lo, hi) = (lo as usize, hi as usize);
-            if let Some(span) = row.get_mut(lo..=hi) {
-                span.fill(level);
-            }
-        }
+    /// The rocks in view after `offset` metres, each with the first and last rows (within
+    /// `0..height`) it may cover: a superset of the rows [`draw_rocks_on_row`] draws it on.
+    fn rock_spans(&self, offset: f64, height: usize) -> Vec<(usize, usize, RockInView)> {
+        let last_row = height.saturating_sub(1) as f64;
+        self.rocks
+            .iter()
+            .filter_map(|r| {
+                let view = self.rock_in_view(r, offset)?;
+                let centre = view.foot_row - view.half_height;
+                let top = (centre - view.half_height).floor();
+                let bottom = (centre + view.half_height).ceil();
+                // Off the image, or NaN bounds (never drawn: the row test fails for NaN too).
+                if !(top <= last_row && bottom >= 0.0) {
+                    return None;
+                }
+                // Both are in 0..height after the clamps; `as` saturates infinities.
+                Some((top.max(0.0) as usize, bottom.min(last_row) as usize, view))
+            })
+            .collect()
     }
 
     /// Renders into a new image (see [`Scene::render`]).
@@ -429,6 +438,35 @@ impl Scene {
 
     fn is_backdrop(&self, v: usize) -> bool {
         self.params.horizon_row.is_some_and(|r| v <= r)
+    }
+}
+
+/// Draws those of `views` that cover row `v` onto `row`, in grey `level`.
+fn draw_rocks_on_row<'a>(
+    views: impl Iterator<Item = &'a RockInView>,
+    v: usize,
+    level: u8,
+    row: &mut [u8],
+) {
+    let vf = v as f64;
+    let last_col = row.len() as f64 - 1.0;
+    for view in views {
+        let centre_row = view.foot_row - view.half_height;
+        let dy = (vf - centre_row) / view.half_height;
+        if dy.is_nan() || dy.abs() >= 1.0 {
+            continue;
+        }
+        let half = view.half_width * (1.0 - dy * dy).sqrt();
+        let lo = (view.u - half).ceil().max(0.0);
+        let hi = (view.u + half).floor().min(last_col);
+        if lo > hi {
+            continue;
+        }
+        // Both ends are in 0..width here.
+        let (lo, hi) = (lo as usize, hi as usize);
+        if let Some(span) = row.get_mut(lo..=hi) {
+            span.fill(level);
+        }
     }
 }
 
@@ -489,5 +527,64 @@ impl NoiseTable {
                 bits >>= 8;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rendering before the rows of each rock were found once per frame (every rock
+    /// projected on every row), for a scene without sensor noise: the scene without its rocks,
+    /// then the rocks drawn on it.
+    fn render_every_rock_on_every_row(scene: &Scene, offset: f64, seed: u64) -> GrayImage {
+        let p = scene.params();
+        let rock = quantize(p.gain * p.rock_level as f64);
+        let mut bare = scene.clone();
+        bare.rocks.clear();
+        let mut img = bare.render_image(offset, seed).unwrap();
+        for (v, row) in img.rows_mut().enumerate() {
+            if scene.is_backdrop(v) {
+                continue;
+            }
+            let views: Vec<RockInView> = scene
+                .rocks
+                .iter()
+                .filter_map(|r| scene.rock_in_view(r, offset))
+                .collect();
+            draw_rocks_on_row(views.iter(), v, rock, row);
+        }
+        img
+    }
+
+    #[test]
+    fn rocks_are_drawn_as_when_every_rock_was_tried_on_every_row() {
+        for (w, h, rocks, horizon) in [(320, 240, 600, Some(60)), (97, 61, 300, None)] {
+            let params = SceneParams {
+                rocks,
+                horizon_row: horizon,
+                sensor_noise: 0.0,
+                seed: 7,
+                ..SceneParams::new(w, h)
+            };
+            let scene = Scene::new(params).unwrap();
+            for offset in [0.0, 0.7, 3.1] {
+                let fast = scene.render_image(offset, 3).unwrap();
+                let reference = render_every_rock_on_every_row(&scene, offset, 3);
+                assert_eq!(fast.as_raw(), reference.as_raw(), "{w}x{h} at {offset} m");
+            }
+        }
+    }
+
+    #[test]
+    fn the_most_rocks_at_full_hd_render() {
+        let params = SceneParams {
+            rocks: 10_000,
+            ..SceneParams::new(1920, 1080)
+        };
+        let scene = Scene::new(params).unwrap();
+        let img = scene.render_image(0.5, 1).unwrap();
+        let rock = quantize(scene.params().gain * scene.params().rock_level as f64);
+        assert!(img.as_raw().iter().filter(|&&p| p == rock).count() > 1920 * 10);
     }
 }

@@ -4,6 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use terrain_core::convert::{ResizeScratch, resize_area_with};
+use terrain_core::denoise::DenoiseParams;
 use terrain_core::frame::{GrayImage, LabelImage};
 use terrain_core::pipeline::{Pipeline, PipelineParams};
 use terrain_core::regions::{RegionParams, RegionScratch, connected_components, grow_regions};
@@ -111,6 +112,41 @@ fn pipeline_with_every_output_allocates_nothing_after_warm_up() {
         display_image: true,
         ..PipelineParams::default()
     });
+}
+
+#[test]
+fn pipeline_denoising_every_frame_allocates_nothing_once_warm() {
+    // Filtered frames have a varying number of regions (19 to 43 here), so the region buffers
+    // reach their size over the drive: warm up on the whole drive once, then replay it.
+    let params = PipelineParams {
+        // Both thresholds 0: every frame is filtered.
+        denoise: DenoiseParams {
+            min_relative_std: 0.0,
+            min_relative_noise: 0.0,
+            ..DenoiseParams::default()
+        },
+        label_image: true,
+        display_image: true,
+        ..PipelineParams::default()
+    };
+    let frames = frames(200, 150, 60);
+    let mut p = Pipeline::new(params).unwrap();
+    let mut t = 0.0;
+    for f in &frames {
+        t += 0.1;
+        p.process(f.view(), t).unwrap();
+        assert!(p.landmark_mask().is_some());
+    }
+    let mut regions = 0;
+    let n = allocations(|| {
+        for f in &frames {
+            t += 0.1;
+            regions += p.process(f.view(), t).unwrap().regions.len();
+            assert!(p.landmark_mask().is_some() && p.label_image().is_some());
+        }
+    });
+    assert!(regions > 0, "the frames must have landmark regions");
+    assert_eq!(n, 0, "process allocated {n} times on the second pass");
 }
 
 #[test]

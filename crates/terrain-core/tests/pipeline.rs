@@ -3,6 +3,7 @@
 //! of a moving and a frozen rover come out right.
 
 use proptest::prelude::*;
+use terrain_core::denoise::{Denoise, DenoiseParams, denoise_image};
 use terrain_core::frame::GrayImage;
 use terrain_core::ground::ground_signature;
 use terrain_core::horizon::find_horizon;
@@ -128,4 +129,90 @@ fn moving_rover_is_moving_and_reset_forgets() {
         p.process(img.view(), 7.0).unwrap().verdict.kind,
         VerdictKind::Unknown
     );
+}
+
+/// `frame` with a deterministic +-`amp` pixel noise (a sensor in low light).
+fn noisy(img: &GrayImage, amp: i32, seed: u64) -> GrayImage {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let raw = img
+        .as_raw()
+        .iter()
+        .map(|&v| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let n = (state % (2 * amp as u64 + 1)) as i32 - amp;
+            (v as i32 + n).clamp(0, 255) as u8
+        })
+        .collect();
+    GrayImage::from_vec(img.width(), img.height(), raw).unwrap()
+}
+
+fn same_findings(a: &FrameReport, b: &FrameReport) {
+    assert_eq!(a.signature, b.signature);
+    assert_eq!(a.horizon, b.horizon);
+    assert_eq!(a.landmark_pixels, b.landmark_pixels);
+    assert_eq!(a.regions, b.regions);
+    assert_eq!(a.verdict.kind, b.verdict.kind);
+}
+
+#[test]
+fn a_denoised_frame_is_judged_as_the_filtered_frame_would_be() {
+    let always = DenoiseParams {
+        min_relative_std: 0.0,
+        min_relative_noise: 0.0,
+        ..DenoiseParams::default()
+    };
+    for filter in [
+        Denoise::Box3,
+        Denoise::Gauss3,
+        Denoise::Median3,
+        Denoise::Gauss5,
+    ] {
+        let mut on = Pipeline::new(PipelineParams {
+            denoise: DenoiseParams { filter, ..always },
+            ..PipelineParams::default()
+        })
+        .unwrap();
+        let mut off = Pipeline::new(PipelineParams::default()).unwrap();
+        for i in 0..4u64 {
+            let raw = noisy(&frame(200, 150, 3, 0.03 * i as f64), 12, i);
+            let filtered = denoise_image(raw.view(), filter).unwrap();
+            let t = i as f64 * 0.5;
+            let a = on.process(raw.view(), t).unwrap().clone();
+            let b = off.process(filtered.view(), t).unwrap().clone();
+            same_findings(&a, &b);
+            // The landmark mask is the filtered frame's.
+            assert_eq!(on.landmark_mask().unwrap(), off.landmark_mask().unwrap());
+        }
+    }
+}
+
+#[test]
+fn the_default_rule_leaves_a_clean_frame_alone_and_filters_a_noisy_one() {
+    let mut rule = Pipeline::new(PipelineParams {
+        denoise: DenoiseParams::default(),
+        ..PipelineParams::default()
+    })
+    .unwrap();
+    let mut off = Pipeline::new(PipelineParams::default()).unwrap();
+    // A clean synthetic frame: the rule does not filter it.
+    let clean = frame(200, 150, 5, 0.0);
+    let a = rule.process(clean.view(), 0.0).unwrap().clone();
+    let b = off.process(clean.view(), 0.0).unwrap().clone();
+    same_findings(&a, &b);
+    // The same scene dimmed to a ground mean near 30 with +-12 of noise: filtered.
+    let dim: Vec<u8> = clean.as_raw().iter().map(|&v| v / 6).collect();
+    let dim = noisy(&GrayImage::from_vec(200, 150, dim).unwrap(), 12, 9);
+    let a = rule.process(dim.view(), 1.0).unwrap().clone();
+    let b = off.process(dim.view(), 1.0).unwrap().clone();
+    assert_ne!(
+        a.signature, b.signature,
+        "a noisy dim frame must be filtered under the default rule"
+    );
+    let filtered = denoise_image(dim.view(), Denoise::Box3).unwrap();
+    let mut fresh = Pipeline::new(PipelineParams::default()).unwrap();
+    fresh.process(clean.view(), 0.0).unwrap();
+    let c = fresh.process(filtered.view(), 1.0).unwrap().clone();
+    same_findings(&a, &c);
 }
