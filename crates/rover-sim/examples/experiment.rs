@@ -6,14 +6,16 @@
 //! ```text
 //! cargo run --release -p rover-sim --example experiment [-- --trials N --duration S --csv
 //!     --totals --threads N --courses LIST --lights LIST --gaits LIST --thesis --confirm S
-//!     --unmatched N --min-area N --require-landmarks yes|no]
+//!     --unmatched N --min-area N --require-landmarks yes|no --denoise]
 //! ```
 //!
 //! `--courses` takes built-in course names and `plain-tile` / `plain-solid` (25 m of floor with
 //! the default rocks and no barrier: a drive on which the legs must never deploy). `--thesis`
 //! runs the detector and controller as the thesis describes them
 //! ([`DetectorParams::thesis`], no confirmation time); the flags after it change single
-//! parameters.
+//! parameters. `--denoise` turns on the pipeline's denoising of noisy frames
+//! ([`DenoiseParams::default`]: a 3x3 box on frames whose ground window is noisy, such as the
+//! twin's 5 % light).
 
 use rover_hal::gait::BuiltinGait;
 use rover_sim::course::{Course, ZoneKind};
@@ -23,6 +25,7 @@ use rover_sim::experiment::{
 use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
+use terrain_core::denoise::DenoiseParams;
 use terrain_core::motion::DetectorParams;
 
 #[derive(Default)]
@@ -82,6 +85,7 @@ fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
                     v => return Err(format!("--require-landmarks {v}: yes or no")),
                 }
             }
+            "--denoise" => config.base.vision.denoise = DenoiseParams::default(),
             "--csv" => out.csv = true,
             "--totals" => out.totals = true,
             _ => return Err(format!("unknown argument `{arg}`")),
