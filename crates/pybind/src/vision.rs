@@ -327,6 +327,20 @@ pub fn horizon_display<'py>(
     })
 }
 
+/// Runs `f` with this thread's [`RegionScratch`] (buffers kept from call to call, so that
+/// repeated calls on frames of one size allocate only their results), or a fresh one when
+/// the thread's is in use.
+fn with_scratch<T>(f: impl FnOnce(&mut RegionScratch) -> T) -> T {
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<RegionScratch> =
+            std::cell::RefCell::new(RegionScratch::default());
+    }
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut scratch) => f(&mut scratch),
+        Err(_) => f(&mut RegionScratch::default()),
+    })
+}
+
 /// The result of a region kernel: the table and the label image if asked for.
 type RegionsOut<'py> = (PyRegions, Option<Bound<'py, PyArray2<u32>>>);
 
@@ -348,27 +362,21 @@ pub fn connected_components<'py>(
         let mv = m.gray_view(py)?;
         let iv = i.gray_view(py)?;
         let params = region_params(py, 5, min_area)?;
-        let mut label_img = if labels {
-            Some(
-                LabelImage::new(mv.width(), mv.height())
-                    .map_err(|e| frame_err(py, e.to_string()))?,
-            )
-        } else {
-            None
-        };
         let mut out = Vec::new();
-        py.detach(|| {
-            let mut scratch = RegionScratch::default();
-            regions::connected_components(
-                mv,
-                iv,
-                &params,
-                &mut scratch,
-                &mut out,
-                label_img.as_mut(),
-            )
-        })
-        .map_err(|e| terrain_err(py, e))?;
+        // The label image is allocated and painted once (no clearing pass), then handed to
+        // numpy without a copy; the scratch is the thread's, reused from call to call.
+        let label_img = py
+            .detach(|| {
+                with_scratch(|scratch| {
+                    if labels {
+                        regions::label_components_with(mv, iv, &params, scratch, &mut out).map(Some)
+                    } else {
+                        regions::connected_components(mv, iv, &params, scratch, &mut out, None)
+                            .map(|_| None)
+                    }
+                })
+            })
+            .map_err(|e| terrain_err(py, e))?;
         let labels = label_img.map(|l| labels_into_array(py, l)).transpose()?;
         Ok((PyRegions::new(out), labels))
     })

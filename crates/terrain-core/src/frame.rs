@@ -496,6 +496,41 @@ impl LabelImage {
         Ok(())
     }
 
+    /// A `width` x `height` image whose buffer is reserved but holds no labels yet: for a
+    /// labelling that [`LabelImage::repaint`]s every pixel, so that the buffer is written
+    /// once and never cleared first. Only the crate makes one, and repaints it before anyone
+    /// can read it.
+    pub(crate) fn unpainted(width: usize, height: usize) -> Result<Self, FrameError> {
+        let n = packed_len(width, height)?;
+        let too_large = FrameError::TooLarge {
+            width,
+            height,
+            stride: width,
+        };
+        n.checked_mul(4).ok_or(too_large.clone())?;
+        let mut data = Vec::new();
+        data.try_reserve_exact(n).map_err(|_| too_large)?;
+        Ok(LabelImage {
+            data,
+            width,
+            height,
+        })
+    }
+
+    /// Repaints the whole image: `paint` gets the emptied buffer (its allocation kept) and
+    /// appends the labels row after row; the buffer is then cut or padded with 0 to
+    /// `width * height` labels (so a labelling may stop after its last foreground row), and
+    /// the image stays whole whatever `paint` appends.
+    pub(crate) fn repaint(&mut self, paint: impl FnOnce(&mut Vec<u32>)) {
+        let n = self.width * self.height;
+        let mut data = std::mem::take(&mut self.data);
+        data.clear();
+        data.reserve_exact(n);
+        paint(&mut data);
+        data.resize(n, 0);
+        self.data = data;
+    }
+
     pub(crate) fn check_size(
         &self,
         what: &'static str,

@@ -216,6 +216,8 @@ pub struct RegionScratch {
     groups: Vec<Group>,
     /// The runs of `row | row above` of the current row.
     spans: Vec<(u32, u32)>,
+    /// One row's groups as `(x0, x1, final label)`, for painting the label image.
+    segs: Vec<(u32, u32, u32)>,
     parent: Vec<u32>,
     slot: Vec<u32>,
     acc: Vec<Acc>,
@@ -574,6 +576,7 @@ fn label_mask_impl(
         row_words,
         groups,
         spans,
+        segs,
         parent,
         acc,
         label_of,
@@ -661,30 +664,26 @@ fn label_mask_impl(
     }
     final_labels(parent, acc, min_area, label_of, out);
     if let Some(labels) = labels {
-        // Every pixel written once: each group's label over the columns from the end of the
-        // previous group to its own end (the bits between groups are 0), then 0 to the end.
+        // Every pixel written once, row after row: the groups' labels where their row's bits
+        // are set, 0 elsewhere (no clearing pass first, no relabelling pass after: the final
+        // label of each group is looked up once).
         let mut gi = 0;
-        for (y, bits) in row_words.chunks_exact(nw.max(1)).enumerate() {
-            let row = labels.row_mut(y);
-            let mut x = 0;
-            while let Some(g) = groups.get(gi).filter(|g| g.y as usize == y) {
-                let (g0, g1) = (g.x0 as usize, g.x1 as usize);
-                if g0 >= x + 64 {
-                    // A long gap: plain zeros (memset) are faster than masked stores.
-                    if let Some(gap) = row.get_mut(x..g0) {
-                        gap.fill(0);
+        labels.repaint(|data| {
+            for (y, bits) in row_words.chunks_exact(nw.max(1)).enumerate() {
+                segs.clear();
+                while let Some(g) = groups.get(gi).filter(|g| g.y as usize == y) {
+                    let label = label_of.get(g.label as usize).copied().unwrap_or(0);
+                    // Neighbours of one label make one segment (the bits between groups are
+                    // 0): dense noise is mostly one region, painted in long blocks.
+                    match segs.last_mut() {
+                        Some(last) if last.2 == label => last.1 = g.x1,
+                        _ => segs.push((g.x0, g.x1, label)),
                     }
-                    x = g0;
+                    gi += 1;
                 }
-                let label = label_of.get(g.label as usize).copied().unwrap_or(0);
-                kernels.paint(row, bits, x, g1, label);
-                x = g1;
-                gi += 1;
+                kernels.paint_row(data, w, bits, segs);
             }
-            if let Some(rest) = row.get_mut(x..) {
-                rest.fill(0);
-            }
-        }
+        });
     }
 }
 
@@ -913,13 +912,26 @@ pub(crate) fn label_runs(
 
     final_labels(parent, acc, min_area, label_of, out);
     if let Some(labels) = labels {
-        labels.as_raw_mut().fill(0);
-        for (run, &p) in runs.iter().zip(run_label.iter()) {
-            let label = label_of.get(p as usize).copied().unwrap_or(0);
-            if label != 0 {
-                labels.row_mut(run.y as usize)[run.x0 as usize..run.x1 as usize].fill(label);
+        // Every pixel written once, in raster order: zeros up to each run, its label over it.
+        let w = labels.width();
+        labels.repaint(|data| {
+            for row in rows.iter() {
+                let (s, e) = (row.start as usize, row.end as usize);
+                let (Some(cur), Some(cur_labels)) = (runs.get(s..e), run_label.get(s..e)) else {
+                    break;
+                };
+                let base = row.y as usize * w;
+                for (run, &p) in cur.iter().zip(cur_labels) {
+                    let label = label_of.get(p as usize).copied().unwrap_or(0);
+                    let (x0, x1) = (base + run.x0 as usize, base + run.x1 as usize);
+                    // Only ever forwards (rows top down, runs left to right).
+                    if x0 >= data.len() {
+                        data.resize(x0, 0);
+                        data.resize(x1, label);
+                    }
+                }
             }
-        }
+        });
     }
 }
 
@@ -1017,11 +1029,16 @@ pub fn grow_regions(
     }
     finish(acc, label_of, params.min_area, out);
     if let Some(labels) = labels {
-        labels.as_raw_mut().fill(0);
-        let dst = &mut labels.as_raw_mut()[first_row * w..];
-        for (d, &id) in dst.iter_mut().zip(pixels.iter()) {
-            *d = label_of[id as usize - 1];
-        }
+        // Every pixel written once: 0 above `first_row`, then each pixel's region label.
+        labels.repaint(|data| {
+            data.resize(first_row * w, 0);
+            data.extend(pixels.iter().map(|&id| {
+                label_of
+                    .get((id as usize).wrapping_sub(1))
+                    .copied()
+                    .unwrap_or(0)
+            }));
+        });
     }
     Ok(out.len())
 }
@@ -1050,17 +1067,41 @@ pub fn label_components(
     intensity: GrayView<'_>,
     params: &RegionParams,
 ) -> Result<(Vec<Region>, LabelImage)> {
-    let mut labels = LabelImage::new(mask.width(), mask.height())?;
     let mut out = Vec::new();
-    connected_components(
+    let labels = label_components_with(
         mask,
         intensity,
         params,
         &mut RegionScratch::default(),
         &mut out,
-        Some(&mut labels),
     )?;
     Ok((out, labels))
+}
+
+/// [`connected_components`] into a new label image, which it returns: the buffer is
+/// allocated and written once, with no clearing pass first (cheaper than
+/// [`LabelImage::new`] and then [`connected_components`]). The scratch is reused.
+///
+/// ```
+/// use terrain_core::frame::GrayView;
+/// use terrain_core::regions::{RegionParams, RegionScratch, label_components_with};
+/// let mask = [255, 0, 0, 0, 0, 0, 255, 0, 255, 255];
+/// let mask = GrayView::packed(&mask, 5, 2)?;
+/// let (mut scratch, mut out) = (RegionScratch::default(), Vec::new());
+/// let labels = label_components_with(mask, mask, &RegionParams::default(), &mut scratch, &mut out)?;
+/// assert_eq!(labels.as_raw(), &[1, 0, 0, 0, 0, 0, 1, 0, 2, 2]);
+/// # Ok::<(), terrain_core::Error>(())
+/// ```
+pub fn label_components_with(
+    mask: GrayView<'_>,
+    intensity: GrayView<'_>,
+    params: &RegionParams,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) -> Result<LabelImage> {
+    let mut labels = LabelImage::unpainted(mask.width(), mask.height())?;
+    connected_components(mask, intensity, params, scratch, out, Some(&mut labels))?;
+    Ok(labels)
 }
 
 /// Allocating [`connected_components`] without a label image.

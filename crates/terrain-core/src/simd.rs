@@ -295,20 +295,28 @@ impl Kernels {
         }
     }
 
-    /// Writes every pixel `x` of `x0..x1` of the label row `dst`: `label` where bit `x` of the
-    /// row bitmask `bits` is set, 0 elsewhere. Columns past `dst` or `bits` are ignored.
+    /// Appends one label row of `width` pixels to `dst`: pixel `x` gets `label` where a
+    /// segment `(x0, x1, label)` of `segs` covers it (`x0 <= x < x1`) and bit `x` of the row
+    /// bitmask `bits` is set, 0 elsewhere (bits past `bits` count as 0). The segments must be
+    /// left to right without overlapping; a part of one that overlaps the one before, or lies
+    /// past `width`, is ignored. Every pixel is written once, zeros included, so the label
+    /// buffer needs no clearing pass first.
     #[inline]
-    pub(crate) fn paint(&self, dst: &mut [u32], bits: &[u64], x0: usize, x1: usize, label: u32) {
-        let x1 = x1.min(dst.len()).min(bits.len() * 64);
-        if x0 >= x1 {
-            return;
-        }
+    pub(crate) fn paint_row(
+        &self,
+        dst: &mut Vec<u32>,
+        width: usize,
+        bits: &[u64],
+        segs: &[(u32, u32, u32)],
+    ) {
         match self.level {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the level was checked to be supported by this CPU when it was resolved,
-            // and `x0 < x1 <= dst.len()`, `x1 <= 64 * bits.len()`.
-            Dispatch::Avx512 => unsafe { x86::paint_avx512(dst, bits, x0, x1, label) },
-            _ => scalar::paint(dst, bits, x0, x1, label),
+            // SAFETY: the level was checked to be supported by this CPU when it was resolved.
+            Dispatch::Avx512 => unsafe { x86::paint_row_avx512(dst, width, bits, segs) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Dispatch::Avx2 => unsafe { x86::paint_row_avx2(dst, width, bits, segs) },
+            _ => scalar::paint_row(dst, width, bits, segs),
         }
     }
 
@@ -514,15 +522,29 @@ mod scalar {
         s as u64
     }
 
-    /// [`super::Kernels::paint`], pixel by pixel (`x0 < x1 <= dst.len()`).
-    pub(super) fn paint(dst: &mut [u32], bits: &[u64], x0: usize, x1: usize, label: u32) {
-        let Some(dst) = dst.get_mut(x0..x1) else {
-            return;
-        };
-        for (x, d) in (x0..).zip(dst.iter_mut()) {
-            let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
-            *d = label & 0u32.wrapping_sub(bit as u32);
+    /// [`super::Kernels::paint_row`], pixel by pixel.
+    pub(super) fn paint_row(
+        dst: &mut Vec<u32>,
+        width: usize,
+        bits: &[u64],
+        segs: &[(u32, u32, u32)],
+    ) {
+        let start = dst.len();
+        dst.reserve(width);
+        let mut x = 0;
+        for &(x0, x1, label) in segs {
+            let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
+            if x0 >= x1 {
+                continue;
+            }
+            dst.resize(start + x0, 0);
+            dst.extend((x0..x1).map(|x| {
+                let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
+                label & 0u32.wrapping_sub(bit as u32)
+            }));
+            x = x1;
         }
+        dst.resize(start + width, 0);
     }
 
     /// Eight pixels per `u64` (SWAR): the interval test `p - lo > span` (wrapping) of each
@@ -800,6 +822,152 @@ mod x86 {
         }
     }
 
+    /// [`super::Kernels::paint_row`] with the AVX-512 masked label fills of
+    /// [`paint_avx512`] over a row first zeroed in cache.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt,bmi1")]
+    pub(super) unsafe fn paint_row_avx512(
+        dst: &mut Vec<u32>,
+        width: usize,
+        bits: &[u64],
+        segs: &[(u32, u32, u32)],
+    ) {
+        let start = dst.len();
+        dst.resize(start + width, 0);
+        let Some(row) = dst.get_mut(start..) else {
+            return;
+        };
+        let x_max = width.min(bits.len() * 64);
+        let mut x = 0;
+        for &(x0, x1, label) in segs {
+            let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(x_max));
+            if x0 >= x1 {
+                continue;
+            }
+            // SAFETY: AVX-512 F, BW, VL are enabled here; `x0 < x1 <= width = row.len()` and
+            // `x1 <= 64 * bits.len()`.
+            unsafe { paint_avx512(row, bits, x0, x1, label) };
+            x = x1;
+        }
+    }
+
+    /// The 32 bits of the row bitmask `bits` from column `x` on (0 past its end).
+    #[inline(always)]
+    fn bits32(bits: &[u64], x: usize) -> u32 {
+        let (k, s) = (x / 64, x % 64);
+        let lo = bits.get(k).copied().unwrap_or(0) >> s;
+        let hi = match s {
+            0..=32 => 0,
+            _ => bits.get(k + 1).copied().unwrap_or(0) << (64 - s),
+        };
+        (lo | hi) as u32
+    }
+
+    /// Eight lanes of `label` or 0: lane `i` is `label` where bit `i` of `b` ANDed with
+    /// `sel` (one bit per lane) is set.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lanes8(b: __m256i, sel: __m256i, label: __m256i) -> [u32; 8] {
+        let on = _mm256_cmpeq_epi32(_mm256_and_si256(b, sel), sel);
+        // SAFETY: `__m256i` and `[u32; 8]` are both 32 plain bytes; every pattern is valid.
+        unsafe { std::mem::transmute::<__m256i, [u32; 8]>(_mm256_and_si256(on, label)) }
+    }
+
+    /// [`super::Kernels::paint_row`] eight pixels per store: each segment is painted from
+    /// its first column in whole blocks of eight, the last block cut back to the segment's
+    /// end (the next segment or the zeros after it are appended from there); a short gap
+    /// before a segment is painted with it (its bits are 0), a long one filled with zeros;
+    /// under eight columns from the row's end, pixel by pixel. Safe code apart from the intrinsics.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn paint_row_avx2(
+        dst: &mut Vec<u32>,
+        width: usize,
+        bits: &[u64],
+        segs: &[(u32, u32, u32)],
+    ) {
+        let start = dst.len();
+        // Blocks never pass the row's end (a scalar tail does the last columns), so the row
+        // is all the room needed: no reallocation inside it.
+        dst.reserve(width);
+        let sel = [
+            _mm256_setr_epi32(
+                1 << 0,
+                1 << 1,
+                1 << 2,
+                1 << 3,
+                1 << 4,
+                1 << 5,
+                1 << 6,
+                1 << 7,
+            ),
+            _mm256_setr_epi32(
+                1 << 8,
+                1 << 9,
+                1 << 10,
+                1 << 11,
+                1 << 12,
+                1 << 13,
+                1 << 14,
+                1 << 15,
+            ),
+            _mm256_setr_epi32(
+                1 << 16,
+                1 << 17,
+                1 << 18,
+                1 << 19,
+                1 << 20,
+                1 << 21,
+                1 << 22,
+                1 << 23,
+            ),
+            _mm256_setr_epi32(
+                1 << 24,
+                1 << 25,
+                1 << 26,
+                1 << 27,
+                1 << 28,
+                1 << 29,
+                1 << 30,
+                1 << 31,
+            ),
+        ];
+        let mut x = 0;
+        for &(x0, x1, label) in segs {
+            let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
+            if x0 >= x1 {
+                continue;
+            }
+            // A short gap is painted with the segment, its bits masked off; a long one is
+            // zeros. (`x0 - c < 32` from here on.)
+            let mut c = x;
+            if x0 >= x + 32 {
+                dst.resize(start + x0, 0);
+                c = x0;
+            }
+            let from = |c: usize| bits32(bits, c) & (u32::MAX << (x0.saturating_sub(c) & 31));
+            let v = _mm256_set1_epi32(label as i32);
+            while c + 16 < x1 && c + 32 <= width {
+                let b = _mm256_set1_epi32(from(c) as i32);
+                dst.extend_from_slice(&lanes8(b, sel[0], v));
+                dst.extend_from_slice(&lanes8(b, sel[1], v));
+                dst.extend_from_slice(&lanes8(b, sel[2], v));
+                dst.extend_from_slice(&lanes8(b, sel[3], v));
+                c += 32;
+            }
+            while c < x1 && c + 8 <= width {
+                let b = _mm256_set1_epi32(from(c) as i32);
+                dst.extend_from_slice(&lanes8(b, sel[0], v));
+                c += 8;
+            }
+            if c < x1 {
+                let tail = from(c);
+                dst.extend((0..x1 - c).map(|i| label & 0u32.wrapping_sub((tail >> i) & 1)));
+            }
+            dst.truncate(start + x1);
+            x = x1;
+        }
+        dst.resize(start + width, 0);
+    }
+
     /// `bits` must select only bytes inside `pixels` (the masked load reads no others).
     #[inline]
     #[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt,bmi1")]
@@ -1035,7 +1203,7 @@ mod x86 {
         rows_with(view, rows, count_set, bits_set, words, out);
     }
 
-    /// The tests of [`count_and_bits_avx2`] as vectors: the count set's outside test
+    /// The tests of [`count_and_bits_rows_avx2`] as vectors: the count set's outside test
     /// ([`outside_consts`]), the bitmask set's top-bit test ([`high_consts`]) and what turns
     /// its bits and count into the set's.
     struct RowTests {
@@ -1335,6 +1503,75 @@ mod tests {
                         assert_eq!(got, want[1], "{:?} w {w}", k.level());
                         assert_eq!(one[..], want_words[nw..2 * nw], "{:?} w {w}", k.level());
                     }
+                }
+            }
+        }
+    }
+
+    /// Label rows painted from a bitmask and segments, at every level, equal the definition:
+    /// widths around the 8- and 32-pixel blocks and the words, segments of every length
+    /// (touching, apart, overlapping, past the row, empty), labels with every bit pattern,
+    /// appended after an existing row that must stay untouched.
+    #[test]
+    fn paint_row_matches_the_definition() {
+        let mut widths: Vec<usize> = (1..=80).collect();
+        widths.extend([95, 96, 97, 127, 128, 129, 200, 640]);
+        for &w in &widths {
+            let nw = words_for(w);
+            for seed in 0..12u64 {
+                let b = bytes(nw * 8, seed * 1000 + w as u64, &[0, 255, 0x55, 0xAA]);
+                let mut bits: Vec<u64> = b
+                    .chunks_exact(8)
+                    .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+                    .collect();
+                if seed % 3 == 0 {
+                    // A short bitmask: the missing columns count as 0.
+                    bits.truncate(nw / 2);
+                }
+                // Segments cut at random points (some of them empty, overlapping or past the
+                // row), with labels of every size.
+                let cuts = bytes(24, seed + 7 * w as u64, &[0, 1, 255]);
+                let mut segs = Vec::new();
+                let mut x = 0usize;
+                for (i, c) in cuts.chunks_exact(3).enumerate() {
+                    let gap = (c[0] as usize) % (if seed % 2 == 0 { 4 } else { 70 });
+                    let len = (c[1] as usize) % (if i % 2 == 0 { 9 } else { w + 40 });
+                    let x0 = if c[2] % 7 == 0 {
+                        x.saturating_sub(3)
+                    } else {
+                        x + gap
+                    };
+                    let label = match c[2] % 4 {
+                        0 => u32::MAX,
+                        1 => 1,
+                        _ => (c[2] as u32) << (c[0] % 24) | 3,
+                    };
+                    segs.push((x0 as u32, (x0 + len) as u32, label));
+                    x = x0 + len;
+                }
+                let mut want = vec![0u32; w];
+                let mut done = 0usize;
+                for &(x0, x1, label) in &segs {
+                    let (x0, x1) = ((x0 as usize).max(done), (x1 as usize).min(w));
+                    if x0 >= x1 {
+                        continue;
+                    }
+                    for (x, v) in want.iter_mut().enumerate().take(x1).skip(x0) {
+                        let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
+                        if bit == 1 {
+                            *v = label;
+                        }
+                    }
+                    done = x1;
+                }
+                for k in levels() {
+                    let mut got = vec![9u32; 5];
+                    k.paint_row(&mut got, w, &bits, &segs);
+                    assert_eq!(got[..5], [9; 5], "{:?} w {w} seed {seed}", k.level());
+                    assert_eq!(got[5..], want[..], "{:?} w {w} seed {seed}", k.level());
+                    let mut none = Vec::new();
+                    k.paint_row(&mut none, w, &bits, &[]);
+                    assert_eq!(none, vec![0; w], "{:?} w {w}", k.level());
                 }
             }
         }

@@ -12,7 +12,9 @@ use terrain_core::ground::{GroundParams, GroundWindow, ground_signature_dispatch
 use terrain_core::horizon::{HorizonCriterion, HorizonParams};
 use terrain_core::landmarks::LandmarkParams;
 use terrain_core::pipeline::{Pipeline, PipelineParams};
-use terrain_core::regions::{Region, RegionParams, RegionScratch, connected_components};
+use terrain_core::regions::{
+    Region, RegionParams, RegionScratch, connected_components, label_components_with,
+};
 use terrain_core::simd::{Dispatch, default_dispatch, set_default_dispatch};
 
 /// The levels to test: every one this CPU runs, and `Auto`.
@@ -320,6 +322,13 @@ proptest! {
             connected_components(mask_view, intensity_view, &params, &mut scratch, &mut plain, None)
                 .unwrap();
             prop_assert_eq!(&plain, &out, "{}", level);
+            // A fresh label image painted without a clearing pass: the same labels.
+            let mut fresh_out = Vec::new();
+            let fresh =
+                label_components_with(mask_view, intensity_view, &params, &mut scratch, &mut fresh_out)
+                    .unwrap();
+            prop_assert_eq!(&fresh_out, &out, "{}", level);
+            prop_assert_eq!(fresh.as_raw(), labels.as_raw(), "{}", level);
         }
     }
 
@@ -348,6 +357,24 @@ proptest! {
                 mask_view, intensity_view, &params, &mut scratch, &mut out, Some(&mut labels),
             ).unwrap();
             check_regions(&out, &labels, &want, &intensity)?;
+            // The same image and scratch reused for another mask, then this one again: every
+            // pixel repainted, nothing left over from the other frame.
+            let other: Vec<u8> = data.iter().map(|&p| p.wrapping_add(128)).collect();
+            let other_view = GrayView::new(&other, w, h, stride).unwrap();
+            let mut again = Vec::new();
+            connected_components(
+                other_view, intensity_view, &params, &mut scratch, &mut again, Some(&mut labels),
+            ).unwrap();
+            let reused = labels.clone();
+            connected_components(
+                mask_view, intensity_view, &params, &mut scratch, &mut again, Some(&mut labels),
+            ).unwrap();
+            prop_assert_eq!(&again, &out, "{}", level);
+            check_regions(&out, &labels, &want, &intensity)?;
+            let fresh = label_components_with(
+                other_view, intensity_view, &params, &mut scratch, &mut again,
+            ).unwrap();
+            prop_assert_eq!(fresh.as_raw(), reused.as_raw(), "{}", level);
             match &first {
                 None => first = Some(out),
                 Some(f) => prop_assert_eq!(f, &out),
