@@ -6,12 +6,13 @@
 use libfuzzer_sys::fuzz_target;
 use terrain_core::camera::CameraModel;
 use terrain_core::convert::{PixelFormat, resize_area, to_gray};
+use terrain_core::denoise::{Denoise, denoise, noise_sigma};
 use terrain_core::frame::{GrayImage, GrayView, LabelImage};
 use terrain_core::ground::{GroundParams, GroundSignature, GroundWindow, ground_signature};
 use terrain_core::horizon::{HorizonCriterion, HorizonParams, find_horizon, horizon_display};
 use terrain_core::landmarks::{LANDMARK, LandmarkParams, landmark_display, landmark_mask};
 use terrain_core::regions::{
-    Region, RegionParams, RegionScratch, connected_components, grow_regions,
+    Region, RegionParams, RegionScratch, connected_components, grow_regions, label_components_with,
 };
 use wheelleg_fuzz::{Bytes, Layout, MAX_SIDE, fill};
 
@@ -44,7 +45,7 @@ fn horizon_of(b: &mut Bytes<'_>, h: usize) -> Option<usize> {
 
 fuzz_target!(|data: &[u8]| {
     let mut b = Bytes::new(data);
-    let kernel = b.u8() % 9;
+    let kernel = b.u8() % 10;
     let content = b.take(256);
     let l = Layout::draw(&mut b, MAX_SIDE, content);
     let (w, h) = (l.width, l.height);
@@ -200,6 +201,32 @@ fuzz_target!(|data: &[u8]| {
                 Err(_) => assert!(first_row > h),
             }
         }
+        9 => {
+            // A filter into an output of a possibly wrong size: must be an Err, not a panic.
+            let filter = Denoise::ALL[b.range(0, Denoise::ALL.len() - 1)];
+            let (ow, oh) = if b.bool() {
+                (w, h)
+            } else {
+                (b.range(1, w + 2), b.range(1, h + 2))
+            };
+            let mut dst = GrayImage::new(ow, oh).expect("small");
+            match denoise(view, &mut dst, filter) {
+                Ok(()) => {
+                    assert_eq!((ow, oh), (w, h));
+                    if filter == Denoise::Off {
+                        assert!(view.rows().zip(dst.view().rows()).all(|(a, b)| a == b));
+                    }
+                    // A smoothing filter never leaves the range of the frame's grey levels.
+                    let lo = view.rows().flatten().min().copied().unwrap_or(0);
+                    let hi = view.rows().flatten().max().copied().unwrap_or(255);
+                    assert!(dst.as_raw().iter().all(|&p| (lo..=hi).contains(&p)));
+                }
+                Err(_) => assert_ne!((ow, oh), (w, h)),
+            }
+            if let Some(sigma) = noise_sigma(view, b.range(0, h + 2)) {
+                assert!(sigma.is_finite() && sigma >= 0.0);
+            }
+        }
         _ => {
             // The mask and the intensity frame may disagree in size: must be an Err.
             let other = if b.bool() {
@@ -228,6 +255,12 @@ fuzz_target!(|data: &[u8]| {
                         assert_eq!(total as usize, fg);
                     }
                     assert!(labels.as_raw().iter().all(|&l| l as usize <= n));
+                    // A fresh, never-cleared label image is painted whole, to the same labels.
+                    let mut again = Vec::new();
+                    let fresh = label_components_with(view, grey, &p, &mut scratch, &mut again)
+                        .expect("the same inputs succeeded");
+                    assert_eq!(fresh.as_raw(), labels.as_raw());
+                    assert_eq!(again, out);
                 }
                 Err(_) => assert_ne!((other.width, other.height), (w, h)),
             }

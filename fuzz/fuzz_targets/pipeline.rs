@@ -6,6 +6,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use terrain_core::camera::CameraModel;
+use terrain_core::denoise::{Denoise, DenoiseParams};
 use terrain_core::frame::GrayView;
 use terrain_core::ground::{GroundParams, GroundWindow};
 use terrain_core::horizon::{HorizonCriterion, HorizonParams};
@@ -64,6 +65,12 @@ fn params(b: &mut Bytes<'_>) -> PipelineParams {
         },
         detector,
         camera,
+        // Often outside the valid range (negative or huge fractions): must be an `Err`.
+        denoise: DenoiseParams {
+            filter: Denoise::ALL[b.range(0, Denoise::ALL.len() - 1)],
+            min_relative_std: b.f64_in(-0.1, 0.5),
+            min_relative_noise: b.f64_in(-0.1, 0.5),
+        },
         display_image: b.bool(),
         label_image: b.bool(),
     }
