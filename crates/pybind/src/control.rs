@@ -8,7 +8,7 @@ use pyo3::types::{PyDict, PyList};
 use rover_hal::config::{GaitChoice, MotorKind, RoverConfig, ServoKind};
 use rover_hal::gait::{BuiltinGait, Gait, Phase, Pose, Units};
 use rover_hal::limits::ServoLimits;
-use rover_hal::reconfig::{Action, Mode, ReconfigController, ReconfigParams, Transition};
+use rover_hal::reconfig::{Action, ReconfigController, ReconfigParams, Transition};
 use rover_hal::servo::ServoTarget;
 
 /// The name of a phase.
@@ -464,26 +464,12 @@ impl PyAction {
     }
 }
 
-/// The name of a mode.
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Idle => "idle",
-        Mode::Driving => "driving",
-        Mode::StoppingWheels => "stopping_wheels",
-        Mode::Deploying => "deploying",
-        Mode::Stepping => "stepping",
-        Mode::Retracting => "retracting",
-        Mode::GaveUp => "gave_up",
-        Mode::Halted => "halted",
-    }
-}
-
 /// A transition as a dict.
 fn transition_dict<'py>(py: Python<'py>, t: &Transition) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("time", t.time)?;
-    d.set_item("from", mode_name(t.from))?;
-    d.set_item("to", mode_name(t.to))?;
+    d.set_item("from", t.from.name())?;
+    d.set_item("to", t.to.name())?;
     d.set_item("cause", t.cause.to_string())?;
     Ok(d)
 }
@@ -606,7 +592,7 @@ impl PyReconfigController {
     /// `"retracting"`, `"gave_up"` or `"halted"`.
     #[getter]
     fn mode(&self) -> &'static str {
-        mode_name(self.inner.mode())
+        self.inner.mode().name()
     }
 
     /// Every mode change so far: dicts `{time, from, to, cause}` (cause in words).
@@ -648,7 +634,7 @@ impl PyReconfigController {
     fn __repr__(&self) -> String {
         format!(
             "ReconfigController(mode='{}', failed_deployments={})",
-            mode_name(self.inner.mode()),
+            self.inner.mode().name(),
             self.inner.failed_deployments()
         )
     }

@@ -22,7 +22,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rover_hal::gait::BuiltinGait;
-use rover_hal::reconfig::{Action, Mode};
+use rover_hal::reconfig::Action;
 use rover_sim::closed_loop::{ClosedLoop, SimConfig, SimGait, SimRun, leg_map_for};
 use rover_sim::course::{BUILTIN, Course};
 use rover_sim::experiment::{
@@ -66,20 +66,6 @@ pub fn sim_kind(e: &rover_sim::Error) -> Kind {
 /// A rover-sim error as its Python exception, with its message.
 pub fn sim_err(py: Python<'_>, e: rover_sim::Error) -> PyErr {
     new_err(py, sim_kind(&e), e.to_string())
-}
-
-/// The name of a controller mode (as `ReconfigController.mode`).
-pub fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Idle => "idle",
-        Mode::Driving => "driving",
-        Mode::StoppingWheels => "stopping_wheels",
-        Mode::Deploying => "deploying",
-        Mode::Stepping => "stepping",
-        Mode::Retracting => "retracting",
-        Mode::GaveUp => "gave_up",
-        Mode::Halted => "halted",
-    }
 }
 
 /// The kind of an action (as `Action.kind`).
@@ -198,8 +184,8 @@ fn event_dict<'py>(py: Python<'py>, e: &Event) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("time", e.time)?;
     let kind = match e.kind {
         EventKind::Transition(t) => {
-            d.set_item("from", mode_name(t.from))?;
-            d.set_item("to", mode_name(t.to))?;
+            d.set_item("from", t.from.name())?;
+            d.set_item("to", t.to.name())?;
             d.set_item("cause", t.cause.to_string())?;
             "transition"
         }
@@ -667,7 +653,7 @@ impl PySimFrame {
     /// The controller's mode after it judged the frame (as `ReconfigController.mode`).
     #[getter]
     fn mode(&self) -> &'static str {
-        mode_name(self.record.mode)
+        self.record.mode.name()
     }
 
     /// The detector's verdict on the frame, with its evidence.
@@ -1033,7 +1019,7 @@ impl PySimResult {
         )?;
         let deployments: Vec<u32> = frames.iter().map(|r| r.deployments).collect();
         d.set_item("deployments", numpy::PyArray1::from_vec(py, deployments))?;
-        let modes: Vec<&str> = frames.iter().map(|r| mode_name(r.mode)).collect();
+        let modes: Vec<&str> = frames.iter().map(|r| r.mode.name()).collect();
         d.set_item("mode", PyList::new(py, modes)?)?;
         let kinds: Vec<&str> = frames.iter().map(|r| kind_name(&r.verdict)).collect();
         d.set_item("verdict", PyList::new(py, kinds)?)?;
@@ -1333,7 +1319,7 @@ impl PyClosedLoop {
     /// The controller's mode.
     #[getter]
     fn mode(&self, py: Python<'_>) -> PyResult<&'static str> {
-        Ok(mode_name(self.peek(py)?.controller().mode()))
+        Ok(self.peek(py)?.controller().mode().name())
     }
 
     /// Why the run ended, once it has (see `SimResult.end_reason`), else None.
@@ -1395,7 +1381,7 @@ impl PyClosedLoop {
                 cl.config().course.name,
                 cl.gait().name(),
                 cl.now(),
-                mode_name(cl.controller().mode())
+                cl.controller().mode().name()
             ),
             None => "ClosedLoop(closed)".to_string(),
         }
@@ -1694,6 +1680,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 mod tests {
     use super::*;
     use crate::testing::{class_name, message, with_py};
+    use rover_hal::reconfig::Mode;
 
     #[test]
     fn sim_errors_map_to_their_kinds() {
@@ -1752,8 +1739,8 @@ mod tests {
 
     #[test]
     fn mode_and_action_names_match_the_controller_bindings() {
-        assert_eq!(mode_name(Mode::StoppingWheels), "stopping_wheels");
-        assert_eq!(mode_name(Mode::GaveUp), "gave_up");
+        assert_eq!(Mode::StoppingWheels.name(), "stopping_wheels");
+        assert_eq!(Mode::GaveUp.name(), "gave_up");
         assert_eq!(action_kind(&Action::StopWheels), "stop_wheels");
         assert_eq!(action_kind(&Action::GiveUp { deployments: 2 }), "give_up");
     }

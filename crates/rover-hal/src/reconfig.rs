@@ -250,6 +250,26 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// The mode's name in snake case (`"driving"`, `"stopping_wheels"`, ...), as the Python
+    /// binding and the twin's timeline stream spell it.
+    ///
+    /// ```
+    /// use rover_hal::reconfig::Mode;
+    /// assert_eq!(Mode::StoppingWheels.name(), "stopping_wheels");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Idle => "idle",
+            Mode::Driving => "driving",
+            Mode::StoppingWheels => "stopping_wheels",
+            Mode::Deploying => "deploying",
+            Mode::Stepping => "stepping",
+            Mode::Retracting => "retracting",
+            Mode::GaveUp => "gave_up",
+            Mode::Halted => "halted",
+        }
+    }
+
     /// Whether the legs may be out of their folded pose in this mode.
     pub fn legs_active(self) -> bool {
         matches!(self, Mode::Deploying | Mode::Stepping | Mode::Retracting)

@@ -37,7 +37,7 @@
 
 use crate::metrics::Metrics;
 use crate::timeline::{Counters, EndReason, Event, EventKind, FrameRecord, StuckInterval};
-use rover_hal::reconfig::{Action, Mode};
+use rover_hal::reconfig::Action;
 use std::fmt::Write as _;
 use std::io::{self, Write};
 use terrain_core::motion::VerdictKind;
@@ -73,20 +73,6 @@ impl<S: TimelineSink + ?Sized> TimelineSink for Box<S> {
     }
     fn end(&mut self, reason: EndReason, counters: &Counters, metrics: &Metrics) -> io::Result<()> {
         (**self).end(reason, counters, metrics)
-    }
-}
-
-/// The name of a controller mode in the stream (`"driving"`, `"stopping_wheels"`, ...).
-pub fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Idle => "idle",
-        Mode::Driving => "driving",
-        Mode::StoppingWheels => "stopping_wheels",
-        Mode::Deploying => "deploying",
-        Mode::Stepping => "stepping",
-        Mode::Retracting => "retracting",
-        Mode::GaveUp => "gave_up",
-        Mode::Halted => "halted",
     }
 }
 
@@ -294,7 +280,7 @@ impl<W: Write + Send> TimelineSink for JsonLinesSink<W> {
         field_str(o, "type", "frame");
         field_int(o, "index", r.index);
         field_num(o, "time", r.time);
-        field_str(o, "mode", mode_name(r.mode));
+        field_str(o, "mode", r.mode.name());
         field_str(o, "verdict", verdict_name(r.verdict.kind));
         field_str(o, "summary", &r.verdict_summary());
         field_num(o, "x", r.truth.x);
@@ -341,8 +327,8 @@ impl<W: Write + Send> TimelineSink for JsonLinesSink<W> {
         field_str(o, "kind", kind);
         match e.kind {
             EventKind::Transition(t) => {
-                field_str(o, "from", mode_name(t.from));
-                field_str(o, "to", mode_name(t.to));
+                field_str(o, "from", t.from.name());
+                field_str(o, "to", t.to.name());
                 field_str(o, "cause", &t.cause.to_string());
             }
             EventKind::FirstTrulyStuck { x } | EventKind::FirstStuckVerdict { x } => {
