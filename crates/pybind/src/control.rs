@@ -368,19 +368,6 @@ fn params_dict<'py>(py: Python<'py>, p: &ReconfigParams) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
-/// The name of an action kind.
-fn action_kind(a: &Action) -> &'static str {
-    match a {
-        Action::Drive { .. } => "drive",
-        Action::StopWheels => "stop_wheels",
-        Action::DeployLegs { .. } => "deploy_legs",
-        Action::GaitStep { .. } => "gait_step",
-        Action::RetractLegs { .. } => "retract_legs",
-        Action::ResetDetector => "reset_detector",
-        Action::GiveUp { .. } => "give_up",
-    }
-}
-
 /// What the controller asks the rover to do: `kind` is `"drive"` (with `speed`),
 /// `"stop_wheels"`, `"deploy_legs"` / `"gait_step"` / `"retract_legs"` (with `pose`, an index
 /// into `Gait.poses`, and `duration_s`), `"reset_detector"` or `"give_up"` (with
@@ -396,7 +383,7 @@ impl PyAction {
     /// The action's kind.
     #[getter]
     fn kind(&self) -> &'static str {
-        action_kind(&self.inner)
+        self.inner.kind_name()
     }
 
     /// Wheel duty in [-1, 1] for `"drive"`, else None.
@@ -455,10 +442,10 @@ impl PyAction {
             a => match a.pose() {
                 Some((p, d)) => format!(
                     "Action(kind='{}', pose={p}, duration_s={:?})",
-                    action_kind(&a),
+                    a.kind_name(),
                     d.as_secs_f64()
                 ),
-                None => format!("Action(kind='{}')", action_kind(&a)),
+                None => format!("Action(kind='{}')", a.kind_name()),
             },
         }
     }

@@ -134,15 +134,6 @@ impl PyCamera {
     }
 }
 
-/// The name of a verdict kind.
-fn kind_name(k: VerdictKind) -> &'static str {
-    match k {
-        VerdictKind::Moving => "moving",
-        VerdictKind::Stuck => "stuck",
-        VerdictKind::Unknown => "unknown",
-    }
-}
-
 /// The name of a check outcome.
 fn check_name(c: Check) -> &'static str {
     match c {
@@ -239,7 +230,7 @@ impl PyVerdict {
     /// `"moving"`, `"stuck"` or `"unknown"`.
     #[getter]
     fn kind(&self) -> &'static str {
-        kind_name(self.inner.kind)
+        self.inner.kind.name()
     }
 
     /// Timestamp (seconds, the caller's clock) of the frame judged.
@@ -577,7 +568,7 @@ impl PyFrameReport {
                 .unwrap_or_else(|| "None".into()),
             self.landmark_pixels,
             self.regions.get().items().len(),
-            kind_name(self.verdict.kind)
+            self.verdict.kind.name()
         )
     }
 }

@@ -38,7 +38,6 @@ use rover_sim::timeline::{
 use terrain_core::frame::GrayImage;
 use terrain_core::ground::GroundSignature;
 use terrain_core::horizon::Horizon;
-use terrain_core::motion::{Verdict, VerdictKind};
 use terrain_core::regions::Region;
 
 /// Wall time the twin runs with the GIL released between checks for Ctrl-C in `run()` and
@@ -68,24 +67,11 @@ pub fn sim_err(py: Python<'_>, e: rover_sim::Error) -> PyErr {
     new_err(py, sim_kind(&e), e.to_string())
 }
 
-/// The kind of an action (as `Action.kind`).
-fn action_kind(a: &Action) -> &'static str {
-    match a {
-        Action::Drive { .. } => "drive",
-        Action::StopWheels => "stop_wheels",
-        Action::DeployLegs { .. } => "deploy_legs",
-        Action::GaitStep { .. } => "gait_step",
-        Action::RetractLegs { .. } => "retract_legs",
-        Action::ResetDetector => "reset_detector",
-        Action::GiveUp { .. } => "give_up",
-    }
-}
-
 /// `{time, kind, speed, pose, duration_s, deployments}` of an action carried out at `time`.
 fn action_dict<'py>(py: Python<'py>, time: f64, a: &Action) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("time", time)?;
-    d.set_item("kind", action_kind(a))?;
+    d.set_item("kind", a.kind_name())?;
     d.set_item(
         "speed",
         match a {
@@ -750,7 +736,7 @@ impl PySimFrame {
         let d = PyDict::new(py);
         d.set_item("time", self.record.time)?;
         d.set_item("mode", self.mode())?;
-        d.set_item("verdict", kind_name(&self.record.verdict))?;
+        d.set_item("verdict", self.record.verdict.kind.name())?;
         d.set_item("verdict_summary", self.verdict_summary())?;
         d.set_item("x", self.record.truth.x)?;
         d.set_item("speed", self.record.truth.speed)?;
@@ -770,19 +756,10 @@ impl PySimFrame {
             "SimFrame(time={:.2}, mode='{}', verdict='{}', x={:.3}, deployments={})",
             self.record.time,
             self.mode(),
-            kind_name(&self.record.verdict),
+            self.record.verdict.kind.name(),
             self.record.truth.x,
             self.record.deployments
         )
-    }
-}
-
-/// The name of a verdict's kind (as `Verdict.kind`).
-fn kind_name(v: &Verdict) -> &'static str {
-    match v.kind {
-        VerdictKind::Moving => "moving",
-        VerdictKind::Stuck => "stuck",
-        VerdictKind::Unknown => "unknown",
     }
 }
 
@@ -1021,7 +998,7 @@ impl PySimResult {
         d.set_item("deployments", numpy::PyArray1::from_vec(py, deployments))?;
         let modes: Vec<&str> = frames.iter().map(|r| r.mode.name()).collect();
         d.set_item("mode", PyList::new(py, modes)?)?;
-        let kinds: Vec<&str> = frames.iter().map(|r| kind_name(&r.verdict)).collect();
+        let kinds: Vec<&str> = frames.iter().map(|r| r.verdict.kind.name()).collect();
         d.set_item("verdict", PyList::new(py, kinds)?)?;
         Ok(d)
     }
@@ -1741,7 +1718,7 @@ mod tests {
     fn mode_and_action_names_match_the_controller_bindings() {
         assert_eq!(Mode::StoppingWheels.name(), "stopping_wheels");
         assert_eq!(Mode::GaveUp.name(), "gave_up");
-        assert_eq!(action_kind(&Action::StopWheels), "stop_wheels");
-        assert_eq!(action_kind(&Action::GiveUp { deployments: 2 }), "give_up");
+        assert_eq!(Action::StopWheels.kind_name(), "stop_wheels");
+        assert_eq!(Action::GiveUp { deployments: 2 }.kind_name(), "give_up");
     }
 }

@@ -212,6 +212,26 @@ pub enum Action {
 }
 
 impl Action {
+    /// The action's kind in snake case (`"drive"`, `"stop_wheels"`, `"deploy_legs"`,
+    /// `"gait_step"`, `"retract_legs"`, `"reset_detector"`, `"give_up"`), as the Python binding
+    /// and the twin's timeline stream spell it.
+    ///
+    /// ```
+    /// use rover_hal::reconfig::Action;
+    /// assert_eq!(Action::StopWheels.kind_name(), "stop_wheels");
+    /// ```
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Action::Drive { .. } => "drive",
+            Action::StopWheels => "stop_wheels",
+            Action::DeployLegs { .. } => "deploy_legs",
+            Action::GaitStep { .. } => "gait_step",
+            Action::RetractLegs { .. } => "retract_legs",
+            Action::ResetDetector => "reset_detector",
+            Action::GiveUp { .. } => "give_up",
+        }
+    }
+
     /// The pose to send and its duration, for the three leg actions.
     pub fn pose(&self) -> Option<(usize, Duration)> {
         match *self {

@@ -40,7 +40,6 @@ use crate::timeline::{Counters, EndReason, Event, EventKind, FrameRecord, StuckI
 use rover_hal::reconfig::Action;
 use std::fmt::Write as _;
 use std::io::{self, Write};
-use terrain_core::motion::VerdictKind;
 
 /// Where a closed loop streams its timeline to. Each method is called once per item, in the
 /// order things happen; an error ends the run with
@@ -73,29 +72,6 @@ impl<S: TimelineSink + ?Sized> TimelineSink for Box<S> {
     }
     fn end(&mut self, reason: EndReason, counters: &Counters, metrics: &Metrics) -> io::Result<()> {
         (**self).end(reason, counters, metrics)
-    }
-}
-
-/// The name of an action's kind in the stream (`"drive"`, `"stop_wheels"`, `"deploy_legs"`,
-/// `"gait_step"`, `"retract_legs"`, `"reset_detector"`, `"give_up"`).
-pub fn action_name(a: &Action) -> &'static str {
-    match a {
-        Action::Drive { .. } => "drive",
-        Action::StopWheels => "stop_wheels",
-        Action::DeployLegs { .. } => "deploy_legs",
-        Action::GaitStep { .. } => "gait_step",
-        Action::RetractLegs { .. } => "retract_legs",
-        Action::ResetDetector => "reset_detector",
-        Action::GiveUp { .. } => "give_up",
-    }
-}
-
-/// The name of a verdict's kind in the stream (`"moving"`, `"stuck"`, `"unknown"`).
-pub fn verdict_name(k: VerdictKind) -> &'static str {
-    match k {
-        VerdictKind::Moving => "moving",
-        VerdictKind::Stuck => "stuck",
-        VerdictKind::Unknown => "unknown",
     }
 }
 
@@ -202,7 +178,7 @@ fn field_str(out: &mut String, k: &str, v: &str) {
 fn action_json(out: &mut String, time: f64, a: &Action) {
     out.push('{');
     field_num(out, "time", time);
-    field_str(out, "kind", action_name(a));
+    field_str(out, "kind", a.kind_name());
     match a {
         Action::Drive { speed } => field_num(out, "speed", f64::from(*speed)),
         Action::GiveUp { deployments } => field_int(out, "deployments", u64::from(*deployments)),
@@ -281,7 +257,7 @@ impl<W: Write + Send> TimelineSink for JsonLinesSink<W> {
         field_int(o, "index", r.index);
         field_num(o, "time", r.time);
         field_str(o, "mode", r.mode.name());
-        field_str(o, "verdict", verdict_name(r.verdict.kind));
+        field_str(o, "verdict", r.verdict.kind.name());
         field_str(o, "summary", &r.verdict_summary());
         field_num(o, "x", r.truth.x);
         field_num(o, "y", r.truth.y);

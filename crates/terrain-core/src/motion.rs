@@ -240,6 +240,23 @@ pub enum VerdictKind {
     Unknown,
 }
 
+impl VerdictKind {
+    /// The kind's name: `"moving"`, `"stuck"` or `"unknown"` (as the Python binding and the
+    /// twin's timeline stream spell it).
+    ///
+    /// ```
+    /// use terrain_core::motion::VerdictKind;
+    /// assert_eq!(VerdictKind::Stuck.name(), "stuck");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            VerdictKind::Moving => "moving",
+            VerdictKind::Stuck => "stuck",
+            VerdictKind::Unknown => "unknown",
+        }
+    }
+}
+
 /// Why a verdict is [`VerdictKind::Unknown`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum UnknownReason {
