@@ -24,6 +24,12 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // Load numpy's C API now, at import: loaded lazily by the first array call instead, a Ctrl-C
+    // arriving during that import panicked inside the numpy crate (seen in the driver's first
+    // frame). An import error here is an ordinary Python exception.
+    let py = m.py();
+    py.import("numpy")?;
+    let _ = py.None().into_bound(py).cast::<numpy::PyUntypedArray>();
     errors::register(m)?;
     vision::register(m)?;
     pipeline::register(m)?;
