@@ -4,15 +4,17 @@
 //! [`RegionScratch`], so that a frame allocates nothing once the buffers have grown:
 //! - [`grow_regions`]: the thesis's seeded region growing (Section 2.2) on a grey frame.
 //! - [`connected_components`]: the fast path for a two-level image such as the landmark mask,
-//!   where region growing amounts to 8-connected components. One top-down sweep over row
-//!   bitmasks: the foreground of a row is cut into *groups* by the runs of `row | row above`
-//!   (inside one such run everything is 8-connected), each group's statistics come from word
-//!   operations (population counts, masked sums), and each group joins a union-find forest of
-//!   provisional labels once. Its cost follows the number of groups, not of pixels or runs, so
-//!   worst-case masks stay cheap (a one-pixel checkerboard is one group per row). It writes a
-//!   label image only when asked for, with masked stores from the row bitmasks. When a sample
-//!   of rows shows long runs (8 pixels or more on average, as on landmark masks) it labels by
-//!   runs instead (`label_runs`), which is then the faster; both give the same regions.
+//!   where region growing amounts to 8-connected components. One top-down sweep over the
+//!   bitmasks of *bands* of two rows: the foreground of a band is cut into *band runs* by the
+//!   runs of `row 2k | row 2k + 1` (inside one such run everything is 8-connected), each band
+//!   run's statistics come from prefix sums over the band's columns (short runs) or word
+//!   operations (long ones), and each band run joins a union-find forest of provisional
+//!   labels once, through the band runs above whose bottom-row pixels touch its top-row
+//!   pixels. Its cost follows the number of band runs, not of pixels or runs, so worst-case
+//!   masks stay cheap (a one-pixel checkerboard is one band run per band). It writes a label
+//!   image only when asked for, each pixel once, from the row bitmasks. When a sample of rows
+//!   shows long runs (8 pixels or more on average, as on landmark masks) it labels by runs
+//!   instead (`label_runs`), which is then the faster; both give the same regions.
 //!
 //! The pipeline labels its landmark runs with `label_runs` (the runs come from its fused
 //! pass): a union-find forest of provisional labels over runs, statistics accumulated per
@@ -102,8 +104,8 @@ pub(crate) struct RowRuns {
     pub(crate) end: u32,
 }
 
-/// The foreground pixels of one row that lie in one run of `row | row above` (columns
-/// `x0..x1`; the first and last are foreground), all in one component, with its provisional
+/// A band run: the foreground pixels of band `y` (rows `2y` and `2y + 1`) that lie in one run
+/// of `row 2y | row 2y + 1` (columns `x0..x1`), all in one component, with its provisional
 /// label.
 #[derive(Debug, Clone, Copy)]
 struct Group {
@@ -111,6 +113,16 @@ struct Group {
     x1: u32,
     y: u32,
     label: u32,
+}
+
+/// Statistics of the columns of one band run: its pixels on the band's top row and on its
+/// bottom row, the sum of their columns and of their grey levels.
+#[derive(Debug, Clone, Copy)]
+struct BandStats {
+    top: u64,
+    bottom: u64,
+    sum_x: u64,
+    sum_i: u64,
 }
 
 /// Statistics of one region under construction.
@@ -155,19 +167,20 @@ impl Acc {
         b.y1 = b.y1.max(y);
     }
 
-    /// Adds `area` pixels of row `y` between columns `x0..=x1` (both foreground) whose
-    /// columns sum to `sum_x` and intensities to `sum_i`.
+    /// Adds a band run of rows `y` and `y + 1` between columns `x0..=x1` (both foreground on
+    /// one of the rows) with the statistics `s`.
     #[inline]
-    fn add_row_stats(&mut self, area: u64, sum_x: u64, sum_i: u64, x0: u32, x1: u32, y: u32) {
+    fn add_band(&mut self, s: BandStats, x0: u32, x1: u32, y: u32) {
+        let area = s.top + s.bottom;
         self.area += area;
-        self.sum_x += sum_x;
-        self.sum_y += area * y as u64;
-        self.sum_i += sum_i;
+        self.sum_x += s.sum_x;
+        self.sum_y += area * y as u64 + s.bottom;
+        self.sum_i += s.sum_i;
         let b = &mut self.bbox;
         b.x0 = b.x0.min(x0);
         b.x1 = b.x1.max(x1);
-        b.y0 = b.y0.min(y);
-        b.y1 = b.y1.max(y);
+        b.y0 = b.y0.min(if s.top > 0 { y } else { y + 1 });
+        b.y1 = b.y1.max(if s.bottom > 0 { y + 1 } else { y });
     }
 
     /// Adds the pixels of `other` (a disjoint set of pixels).
@@ -208,15 +221,22 @@ pub struct RegionScratch {
     /// Rows as a bottom-up scan finds them, before they are put in raster order.
     pub(crate) rows_up: Vec<RowRuns>,
     pub(crate) words: Vec<u64>,
-    /// The bitmask of the row above (connected components).
+    /// The padded bitmask (column `x` at bit `x + 64`) of the row above the band.
     above: Vec<u64>,
+    /// The padded bitmasks of the band's two rows.
+    top: Vec<u64>,
+    bottom: Vec<u64>,
+    /// The band's prefix sums over its columns.
+    prefix: Prefix,
+    /// The band runs of the band with no pixel on its top row.
+    deferred: Vec<u32>,
     /// Every row's bitmask, kept for painting a label image.
     row_words: Vec<u64>,
-    /// The groups of every row, in raster order.
+    /// The band runs of every band, in raster order.
     groups: Vec<Group>,
-    /// The runs of `row | row above` of the current row.
+    /// The runs of `row 2k | row 2k + 1` of the current band.
     spans: Vec<(u32, u32)>,
-    /// One row's groups as `(x0, x1, final label)`, for painting the label image.
+    /// One band's runs as `(x0, x1, final label)`, for painting the label image.
     segs: Vec<(u32, u32, u32)>,
     parent: Vec<u32>,
     slot: Vec<u32>,
@@ -342,7 +362,7 @@ pub fn connected_components(
 }
 
 /// Whether the foreground of `mask` comes in short runs (under 8 pixels on average over 16
-/// sample rows), where labelling by groups ([`label_mask`]) beats labelling by runs. Both give
+/// sample rows), where labelling by bands ([`label_mask`]) beats labelling by runs. Both give
 /// the same regions; this only picks the faster.
 fn short_runs(kernels: Kernels, mask: GrayView<'_>, words: &mut Vec<u64>) -> bool {
     let (w, h) = (mask.width(), mask.height());
@@ -428,17 +448,6 @@ fn bit_position_sum(m: u64) -> u64 {
     s
 }
 
-/// Whether any bit of `words` in columns `x0..x1` is set.
-#[inline]
-fn any_bits(words: &[u64], x0: usize, x1: usize) -> bool {
-    x0 < x1
-        && (x0 / 64..=(x1 - 1) / 64).any(|k| {
-            words
-                .get(k)
-                .is_some_and(|&m| m & range_mask(k, x0, x1) != 0)
-        })
-}
-
 /// Statistics of the set bits of `words` in columns `x0..x1`: their number, the sum of their
 /// columns, the sum of `intensity` over them and the first and last of them.
 #[inline]
@@ -493,16 +502,19 @@ fn or_runs(a: Option<&[u64]>, b: &[u64], width: usize, spans: &mut Vec<(u32, u32
     }
 }
 
-/// Connected components of the nonzero pixels of `mask` by groups: one top-down sweep where
-/// each row is joined with the row above through the runs of their union `row | above`.
+/// Connected components of the nonzero pixels of `mask` by bands of two rows: one top-down
+/// sweep over the bands `(2k, 2k + 1)` (the last one a single row when the height is odd).
 ///
-/// Two pixels of adjacent columns are 8-adjacent whichever of the two rows each is on, so
-/// the foreground of both rows inside one run of `row | above` is one connected piece, and no
-/// piece crosses a gap of that union. Each such run makes one *group* of the row's
-/// foreground: its statistics come from word operations on the bitmask (population counts for
-/// the area and the column sum, a masked sum for the intensity), and it joins the union-find
-/// forest of provisional labels once, through the groups of the row above inside the run.
-/// The cost is per group, not per pixel run: a one-pixel checkerboard is one group per row.
+/// Two pixels of adjacent columns are 8-adjacent whichever of the band's two rows each is on,
+/// so the foreground of a band inside one run of `row 2k | row 2k + 1` is one connected piece
+/// (a *band run*), and no piece crosses a gap of that union. Each band run gets its statistics
+/// once (from prefix sums over the band's columns when its runs are short, from word
+/// operations otherwise) and joins the union-find forest of provisional labels once, through
+/// the band runs above whose bottom-row pixels touch its top-row pixels. A band run with no
+/// pixel on the top row cannot touch the band above: it starts a new label after those of the
+/// band's other new runs, so that the labels are numbered in raster order of their first
+/// pixel, as the regions are. The cost is per band run, about half as many as there are runs
+/// of `row | row above`: a one-pixel checkerboard is one band run per band.
 fn label_mask(
     kernels: Kernels,
     mask: GrayView<'_>,
@@ -514,23 +526,33 @@ fn label_mask(
 ) {
     #[cfg(target_arch = "x86_64")]
     if kernels.is_avx512() {
-        // SAFETY: the level guarantees AVX-512 F, BW, VL, POPCNT and BMI1 on this CPU.
+        // SAFETY: the level guarantees AVX-512 F, BW, VL, POPCNT and BMI1 (and so AVX2) on
+        // this CPU.
         unsafe { label_mask_avx512(kernels, mask, intensity, min_area, scratch, out, labels) };
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if kernels.has_popcnt() {
-        // SAFETY: the level guarantees POPCNT and BMI1 on this CPU.
-        unsafe { label_mask_popcnt(kernels, mask, intensity, min_area, scratch, out, labels) };
+    if kernels.level() == Dispatch::Avx2 {
+        // SAFETY: the level guarantees AVX2, POPCNT and BMI1 on this CPU.
+        unsafe { label_mask_avx2(kernels, mask, intensity, min_area, scratch, out, labels) };
         return;
     }
-    label_mask_impl(kernels, mask, intensity, min_area, scratch, out, labels);
+    label_mask_impl(
+        kernels,
+        mask,
+        intensity,
+        min_area,
+        scratch,
+        out,
+        labels,
+        band_prefix,
+    );
 }
 
-/// [`label_mask`] compiled with the POPCNT instruction (the counts of every group).
+/// [`label_mask`] compiled for AVX2, with the AVX2 prefix sums.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "popcnt,bmi1")]
-unsafe fn label_mask_popcnt(
+#[target_feature(enable = "avx2,popcnt,bmi1")]
+unsafe fn label_mask_avx2(
     kernels: Kernels,
     mask: GrayView<'_>,
     intensity: GrayView<'_>,
@@ -539,12 +561,22 @@ unsafe fn label_mask_popcnt(
     out: &mut Vec<Region>,
     labels: Option<&mut LabelImage>,
 ) {
-    label_mask_impl(kernels, mask, intensity, min_area, scratch, out, labels);
+    label_mask_impl(
+        kernels,
+        mask,
+        intensity,
+        min_area,
+        scratch,
+        out,
+        labels,
+        // SAFETY: AVX2 is enabled in this function, and so in the closure inlined into it.
+        |rows, w, prefix| unsafe { band_prefix_avx2(rows, w, prefix) },
+    );
 }
 
-/// [`label_mask`] compiled for AVX-512, so that its masked sums and label fills inline.
+/// [`label_mask`] compiled for AVX-512, so that its masked sums inline (AVX2 prefix sums).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt,bmi1")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2,popcnt,bmi1")]
 unsafe fn label_mask_avx512(
     kernels: Kernels,
     mask: GrayView<'_>,
@@ -554,11 +586,231 @@ unsafe fn label_mask_avx512(
     out: &mut Vec<Region>,
     labels: Option<&mut LabelImage>,
 ) {
-    label_mask_impl(kernels, mask, intensity, min_area, scratch, out, labels);
+    label_mask_impl(
+        kernels,
+        mask,
+        intensity,
+        min_area,
+        scratch,
+        out,
+        labels,
+        // SAFETY: AVX2 is enabled in this function, and so in the closure inlined into it.
+        |rows, w, prefix| unsafe { band_prefix_avx2(rows, w, prefix) },
+    );
 }
 
-/// The body of [`label_mask`], inlined into each build of it.
+/// The widest frame whose bands may use prefix sums: a band run's sums of columns (at most
+/// `2 * w * w / 2`) and its two rows' counts (16 bits each) then fit the 32-bit prefixes.
+const PREFIX_MAX_WIDTH: usize = 32768;
+
+/// One band for [`band_prefix`]: the padded bitmasks of its two rows (column `x` at bit
+/// `x + 64`; the bottom row all 0 when the band has one row) and their grey levels.
+#[derive(Clone, Copy)]
+struct BandRows<'a> {
+    top: &'a [u64],
+    bottom: &'a [u64],
+    top_px: &'a [u8],
+    bottom_px: &'a [u8],
+}
+
+/// Prefix sums over the columns of a band, each `w + 1` long (entry `x` sums columns `0..x`):
+/// `count` the pixels of the top row (low 16 bits) and of the bottom row (high 16 bits),
+/// `sum_x` their columns and `sum_i` their grey levels, all wrapping. Differences of two
+/// entries are exact for `w <= PREFIX_MAX_WIDTH`.
+#[derive(Debug, Clone, Default)]
+struct Prefix {
+    count: Vec<u32>,
+    sum_x: Vec<u32>,
+    sum_i: Vec<u32>,
+}
+
+impl Prefix {
+    /// Empties the sums and reserves room for `w + 1` entries (plus one block of eight).
+    fn reset(&mut self, w: usize) {
+        for v in [&mut self.count, &mut self.sum_x, &mut self.sum_i] {
+            v.clear();
+            v.reserve(w + 9);
+            v.push(0);
+        }
+    }
+
+    /// Appends columns `from..w` pixel by pixel.
+    fn finish_scalar(&mut self, rows: BandRows<'_>, from: usize, w: usize) {
+        let last = |v: &Vec<u32>| v.last().copied().unwrap_or(0);
+        let (mut c, mut sx, mut si) = (last(&self.count), last(&self.sum_x), last(&self.sum_i));
+        for x in from..w {
+            let bit = |m: &[u64]| m.get(x / 64 + 1).map_or(0, |&m| (m >> (x % 64)) as u32 & 1);
+            let (a, b) = (bit(rows.top), bit(rows.bottom));
+            let px = |row: &[u8]| row.get(x).copied().unwrap_or(0) as u32;
+            c = c.wrapping_add(a | (b << 16));
+            sx = sx.wrapping_add((x as u32).wrapping_mul(a + b));
+            si = si.wrapping_add(a * px(rows.top_px) + b * px(rows.bottom_px));
+            self.count.push(c);
+            self.sum_x.push(sx);
+            self.sum_i.push(si);
+        }
+    }
+
+    /// The statistics of columns `x0..x1` (`x0 <= x1 <= w`).
+    #[inline]
+    fn band_stats(&self, x0: usize, x1: usize) -> BandStats {
+        let d = |v: &Vec<u32>| {
+            let (a, b) = (v.get(x0).copied(), v.get(x1).copied());
+            b.unwrap_or(0).wrapping_sub(a.unwrap_or(0))
+        };
+        let c = d(&self.count);
+        BandStats {
+            top: (c & 0xFFFF) as u64,
+            bottom: (c >> 16) as u64,
+            sum_x: d(&self.sum_x) as u64,
+            sum_i: d(&self.sum_i) as u64,
+        }
+    }
+}
+
+/// Fills `prefix` for the band `rows` of `w` columns, pixel by pixel (the portable path).
+fn band_prefix(rows: BandRows<'_>, w: usize, prefix: &mut Prefix) {
+    prefix.reset(w);
+    prefix.finish_scalar(rows, 0, w);
+}
+
+/// [`band_prefix`] eight columns per step: the bits of both rows spread to 32-bit lanes, the
+/// lanes' values summed in place (three shifted adds) and carried from block to block.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn band_prefix_avx2(rows: BandRows<'_>, w: usize, prefix: &mut Prefix) {
+    use std::arch::x86_64::*;
+    prefix.reset(w);
+    let blocks = w / 8;
+    let (Some(ta), Some(tb)) = (
+        rows.top_px.get(..blocks * 8),
+        rows.bottom_px.get(..blocks * 8),
+    ) else {
+        prefix.finish_scalar(rows, 0, w);
+        return;
+    };
+    let sel = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    let step = _mm256_set1_epi32(8);
+    let one = _mm256_set1_epi32(1);
+    let high = _mm256_set1_epi32(1 << 16);
+    let last = _mm256_set1_epi32(7);
+    let mut xs = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let (mut cc, mut cx, mut ci) = (
+        _mm256_setzero_si256(),
+        _mm256_setzero_si256(),
+        _mm256_setzero_si256(),
+    );
+    /// The inclusive prefix sum of the eight lanes of `v`, plus `carry` (all lanes equal).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn scan(v: __m256i, carry: __m256i) -> __m256i {
+        let v = _mm256_add_epi32(v, _mm256_slli_si256::<4>(v));
+        let v = _mm256_add_epi32(v, _mm256_slli_si256::<8>(v));
+        // Lane 3 of the low half added to every lane of the high half.
+        let t = _mm256_shuffle_epi32::<0xFF>(v);
+        let t = _mm256_permute2x128_si256::<0x08>(t, t);
+        _mm256_add_epi32(_mm256_add_epi32(v, t), carry)
+    }
+    /// All ones in lane `i` where bit `i` of `bits` is set.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lanes(bits: u64, sel: __m256i) -> __m256i {
+        let v = _mm256_and_si256(_mm256_set1_epi32(bits as i32), sel);
+        _mm256_cmpeq_epi32(v, sel)
+    }
+    /// Eight grey levels as 32-bit lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn grey(p: &[u8]) -> __m256i {
+        let mut q = [0u8; 8];
+        q.copy_from_slice(&p[..8]);
+        _mm256_cvtepu8_epi32(_mm_set_epi64x(0, i64::from_le_bytes(q)))
+    }
+    let (count, sum_x, sum_i) = (&mut prefix.count, &mut prefix.sum_x, &mut prefix.sum_i);
+    // Entries 1..=8 * blocks, written in place after the 0 that `reset` pushed, within the
+    // room it reserved (w + 9 entries).
+    let (pc, px, pi) = (
+        count.spare_capacity_mut().as_mut_ptr().cast::<__m256i>(),
+        sum_x.spare_capacity_mut().as_mut_ptr().cast::<__m256i>(),
+        sum_i.spare_capacity_mut().as_mut_ptr().cast::<__m256i>(),
+    );
+    for (b, (pa, pb)) in ta.chunks_exact(8).zip(tb.chunks_exact(8)).enumerate() {
+        let x = b * 8;
+        let byte = |m: &[u64]| m.get(x / 64 + 1).map_or(0, |&m| (m >> (x % 64)) & 0xFF);
+        let (ma, mb) = (lanes(byte(rows.top), sel), lanes(byte(rows.bottom), sel));
+        let (ia, ib) = (grey(pa), grey(pb));
+        let vc = _mm256_or_si256(_mm256_and_si256(ma, one), _mm256_and_si256(mb, high));
+        let vx = _mm256_add_epi32(_mm256_and_si256(ma, xs), _mm256_and_si256(mb, xs));
+        let vi = _mm256_add_epi32(_mm256_and_si256(ma, ia), _mm256_and_si256(mb, ib));
+        let (sc, sx, si) = (scan(vc, cc), scan(vx, cx), scan(vi, ci));
+        // SAFETY: block `b` is entries 1 + 8b..9 + 8b, below w + 9, inside the reserved
+        // spare capacity of each vector.
+        unsafe {
+            _mm256_storeu_si256(pc.add(b), sc);
+            _mm256_storeu_si256(px.add(b), sx);
+            _mm256_storeu_si256(pi.add(b), si);
+        }
+        cc = _mm256_permutevar8x32_epi32(sc, last);
+        cx = _mm256_permutevar8x32_epi32(sx, last);
+        ci = _mm256_permutevar8x32_epi32(si, last);
+        xs = _mm256_add_epi32(xs, step);
+    }
+    // SAFETY: entries 1..=8 * blocks were all written above, within the capacity.
+    unsafe {
+        count.set_len(1 + blocks * 8);
+        sum_x.set_len(1 + blocks * 8);
+        sum_i.set_len(1 + blocks * 8);
+    }
+    prefix.finish_scalar(rows, blocks * 8, w);
+}
+
+/// Bits `pos..pos + 64` of the padded bitmask `m` (0 past its end).
 #[inline(always)]
+fn window(m: &[u64], pos: usize) -> u64 {
+    let (i, s) = (pos / 64, pos % 64);
+    let lo = m.get(i).copied().unwrap_or(0) >> s;
+    let hi = (m.get(i + 1).copied().unwrap_or(0) << 1) << (63 - s);
+    lo | hi
+}
+
+/// The bits of a 64-bit window starting at `pos` that lie in `r0..r1` (all in one frame).
+#[inline(always)]
+fn window_range(pos: usize, r0: usize, r1: usize) -> u64 {
+    let below = |n: usize| match n.saturating_sub(pos) {
+        0 => 0,
+        n if n >= 64 => u64::MAX,
+        n => u64::MAX >> (64 - n),
+    };
+    below(r1) & !below(r0)
+}
+
+/// Whether a set bit of the padded bitmask `top` in columns `x0..x1` is 8-adjacent to a set
+/// bit of the padded bitmask `above` (the row above) in columns `q0..q1` (`q0 <= x1`,
+/// `x0 <= q1`). Columns `x0 - 1`, `x1`, `q0 - 1` and `q1` hold no set bit of their row.
+#[inline(always)]
+fn touches(top: &[u64], above: &[u64], (x0, x1): (usize, usize), (q0, q1): (usize, usize)) -> bool {
+    // Every adjacent pair lies in columns max(x0, q0) - 1 ..= min(x1, q1), padded by 64.
+    let end = x1.min(q1) + 64;
+    let mut pos = x0.max(q0) + 63;
+    loop {
+        let a = window(top, pos) & window_range(pos, x0 + 64, x1 + 64);
+        let c = window(above, pos) & window_range(pos, q0 + 64, q1 + 64);
+        let near = a | (a << 1) | (a >> 1);
+        if pos + 63 >= end {
+            return near & c != 0;
+        }
+        // Bit 63's right neighbour is in the next window, which starts at bit 62.
+        if near & c & (u64::MAX >> 1) != 0 {
+            return true;
+        }
+        pos += 62;
+    }
+}
+
+/// The body of [`label_mask`], inlined into each build of it; `prefix` fills a band's prefix
+/// sums as [`band_prefix`] does.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn label_mask_impl(
     kernels: Kernels,
     mask: GrayView<'_>,
@@ -567,11 +819,13 @@ fn label_mask_impl(
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
     labels: Option<&mut LabelImage>,
+    prefix: impl Fn(BandRows<'_>, usize, &mut Prefix),
 ) {
-    let w = mask.width();
+    let (w, h) = (mask.width(), mask.height());
     let nw = words_for(w);
     let RegionScratch {
-        words,
+        top,
+        bottom,
         above,
         row_words,
         groups,
@@ -580,6 +834,8 @@ fn label_mask_impl(
         parent,
         acc,
         label_of,
+        deferred,
+        prefix: sums,
         ..
     } = scratch;
     let keep_words = labels.is_some();
@@ -588,98 +844,145 @@ fn label_mask_impl(
     acc.clear();
     groups.clear();
     row_words.clear();
-    words.clear();
-    words.resize(nw, 0);
-    above.clear();
-    above.resize(nw, 0);
-    // Groups of the row above (`None` when it has no foreground).
+    // Padded bitmasks: column x at bit x + 64, a zero word on either side.
+    for m in [&mut *top, &mut *bottom, &mut *above] {
+        m.clear();
+        m.resize(nw + 2, 0);
+    }
+    let words = 1..nw + 1;
+    // Band runs of the band above (`None` when it has no foreground).
     let mut prev: Option<(usize, usize)> = None;
-    for (y, (mrow, irow)) in mask.rows().zip(intensity.rows()).enumerate() {
-        let y32 = y as u32;
-        let n = kernels.bits(mrow, &NONZERO, words);
+    for k in 0..h.div_ceil(2) {
+        let (ya, yb) = (2 * k, 2 * k + 1);
+        let (top_px, bottom_px) = (intensity.row(ya), intensity.row(yb.min(h - 1)));
+        let mut n = kernels.bits(mask.row(ya), &NONZERO, &mut top[words.clone()]);
         if keep_words {
-            row_words.extend_from_slice(words);
+            row_words.extend_from_slice(&top[words.clone()]);
+        }
+        if yb < h {
+            n += kernels.bits(mask.row(yb), &NONZERO, &mut bottom[words.clone()]);
+            if keep_words {
+                row_words.extend_from_slice(&bottom[words.clone()]);
+            }
+        } else {
+            bottom.fill(0);
         }
         if n == 0 {
             prev = None;
+            std::mem::swap(bottom, above);
             continue;
         }
         spans.clear();
-        or_runs(prev.map(|_| &above[..]), words, w, spans);
-        let cur_start = groups.len();
-        let (mut gi, ge) = prev.unwrap_or((0, 0));
-        for &(c0, c1) in spans.iter() {
-            let (c0, c1) = (c0 as usize, c1 as usize);
-            let (area, sum_x, sum_i, fx, lx) = span_stats(kernels, words, irow, c0, c1);
-            if area == 0 {
-                continue;
-            }
-            // The groups above that end before this span cannot reach it.
-            while gi < ge && groups.get(gi).is_some_and(|g| (g.x1 as usize) <= c0) {
-                gi += 1;
-            }
-            let mut root = NONE;
-            let mut k = gi;
-            while let Some(&g) = groups.get(k).filter(|g| k < ge && (g.x0 as usize) < c1) {
-                let (g0, g1) = (g.x0 as usize, g.x1 as usize);
-                // A group inside the span has its first pixel in it; one straddling the span
-                // may only pass over it.
-                if (g0 >= c0 && g1 <= c1) || any_bits(above, g0.max(c0), g1.min(c1)) {
-                    let rk = find(parent, g.label);
-                    if root == NONE {
-                        root = rk;
-                    } else if rk != root {
-                        let (lo, hi) = (root.min(rk), root.max(rk));
-                        parent[hi as usize] = lo;
-                        let absorbed = acc[hi as usize];
-                        acc[lo as usize].merge(&absorbed);
-                        root = lo;
-                    }
-                }
-                k += 1;
-            }
-            // A group above that runs past this span may reach the next one too.
-            if k > gi && groups.get(k - 1).is_some_and(|g| g.x1 as usize > c1) {
-                gi = k - 1;
+        or_runs(Some(&top[words.clone()]), &bottom[words.clone()], w, spans);
+        let fast = w <= PREFIX_MAX_WIDTH && spans.len() * 16 >= w;
+        if fast {
+            let rows = BandRows {
+                top: &top[..],
+                bottom: &bottom[..],
+                top_px,
+                bottom_px,
+            };
+            prefix(rows, w, sums);
+        }
+        let stats = |x0: usize, x1: usize| {
+            if fast {
+                sums.band_stats(x0, x1)
             } else {
-                gi = k;
+                let (ta, tx, ti, _, _) = span_stats(kernels, &top[words.clone()], top_px, x0, x1);
+                let (ba, bx, bi, _, _) =
+                    span_stats(kernels, &bottom[words.clone()], bottom_px, x0, x1);
+                BandStats {
+                    top: ta,
+                    bottom: ba,
+                    sum_x: tx + bx,
+                    sum_i: ti + bi,
+                }
             }
-            if root == NONE {
-                root = parent.len() as u32;
-                parent.push(root);
-                acc.push(Acc::new(fx, lx, y32));
-            }
-            if let Some(a) = acc.get_mut(root as usize) {
-                a.add_row_stats(area, sum_x, sum_i, fx, lx, y32);
+        };
+        let (y, ya32) = (k as u32, ya as u32);
+        let cur_start = groups.len();
+        deferred.clear();
+        let (mut gi, ge) = prev.unwrap_or((0, 0));
+        for (i, &(x0, x1)) in spans.iter().enumerate() {
+            let (r0, r1) = (x0 as usize, x1 as usize);
+            let st = stats(r0, r1);
+            let mut root = NONE;
+            if st.top == 0 {
+                // No pixel on the top row: a new label, numbered after the band's others.
+                deferred.push(i as u32);
+            } else {
+                // The band runs above that end before this one can touch them.
+                while groups.get(gi).is_some_and(|g| gi < ge && g.x1 < x0) {
+                    gi += 1;
+                }
+                let mut j = gi;
+                while let Some(&g) = groups.get(j).filter(|g| j < ge && g.x0 <= x1) {
+                    if touches(top, above, (r0, r1), (g.x0 as usize, g.x1 as usize)) {
+                        let rk = find(parent, g.label);
+                        if root == NONE {
+                            root = rk;
+                        } else if rk != root {
+                            let (lo, hi) = (root.min(rk), root.max(rk));
+                            parent[hi as usize] = lo;
+                            let absorbed = acc[hi as usize];
+                            acc[lo as usize].merge(&absorbed);
+                            root = lo;
+                        }
+                    }
+                    j += 1;
+                }
+                // The last band run above that reached this one may reach the next one too.
+                gi = gi.max(j.saturating_sub(1));
+                if root == NONE {
+                    root = parent.len() as u32;
+                    parent.push(root);
+                    acc.push(Acc::new(x0, x1 - 1, ya32));
+                }
+                if let Some(a) = acc.get_mut(root as usize) {
+                    a.add_band(st, x0, x1 - 1, ya32);
+                }
             }
             groups.push(Group {
-                x0: fx,
-                x1: lx + 1,
-                y: y32,
+                x0,
+                x1,
+                y,
                 label: root,
             });
         }
+        for &i in deferred.iter() {
+            let Some(g) = groups.get_mut(cur_start + i as usize) else {
+                continue;
+            };
+            let st = stats(g.x0 as usize, g.x1 as usize);
+            g.label = parent.len() as u32;
+            parent.push(g.label);
+            let mut a = Acc::new(g.x0, g.x1 - 1, ya32 + 1);
+            a.add_band(st, g.x0, g.x1 - 1, ya32);
+            acc.push(a);
+        }
         prev = Some((cur_start, groups.len()));
-        std::mem::swap(words, above);
+        std::mem::swap(bottom, above);
     }
     final_labels(parent, acc, min_area, label_of, out);
     if let Some(labels) = labels {
-        // Every pixel written once, row after row: the groups' labels where their row's bits
-        // are set, 0 elsewhere (no clearing pass first, no relabelling pass after: the final
-        // label of each group is looked up once).
+        // Every pixel written once, row after row: the band runs' labels where their row's
+        // bits are set, 0 elsewhere (no clearing pass first, no relabelling pass after: the
+        // final label of each band run is looked up once, for both rows of its band).
         let mut gi = 0;
         labels.repaint(|data| {
-            for (y, bits) in row_words.chunks_exact(nw.max(1)).enumerate() {
-                segs.clear();
-                while let Some(g) = groups.get(gi).filter(|g| g.y as usize == y) {
-                    let label = label_of.get(g.label as usize).copied().unwrap_or(0);
-                    // Neighbours of one label make one segment (the bits between groups are
-                    // 0): dense noise is mostly one region, painted in long blocks.
-                    match segs.last_mut() {
-                        Some(last) if last.2 == label => last.1 = g.x1,
-                        _ => segs.push((g.x0, g.x1, label)),
+            for (row, bits) in row_words.chunks_exact(nw.max(1)).enumerate() {
+                if row % 2 == 0 {
+                    segs.clear();
+                    while let Some(g) = groups.get(gi).filter(|g| g.y as usize == row / 2) {
+                        let label = label_of.get(g.label as usize).copied().unwrap_or(0);
+                        // Neighbours of one label make one segment (the bits between band runs
+                        // are 0): dense noise is mostly one region, painted in long blocks.
+                        match segs.last_mut() {
+                            Some(last) if last.2 == label => last.1 = g.x1,
+                            _ => segs.push((g.x0, g.x1, label)),
+                        }
+                        gi += 1;
                     }
-                    gi += 1;
                 }
                 kernels.paint_row(data, w, bits, segs);
             }
@@ -1124,8 +1427,272 @@ pub fn find_components(
 
 #[cfg(test)]
 mod tests {
-    use super::{Run, runs_from_bits};
+    use super::{
+        BandRows, Prefix, RegionScratch, Run, band_prefix, label_by_runs, label_mask,
+        runs_from_bits, span_stats, touches,
+    };
+    use crate::frame::{GrayView, LabelImage};
     use crate::simd::{Dispatch, Kernels, words_for};
+
+    /// A xorshift generator.
+    fn rng(seed: u64) -> impl FnMut() -> u64 {
+        let mut s = seed | 1;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        }
+    }
+
+    /// The padded bitmask (column `x` at bit `x + 64`, a zero word on either side) of `on`.
+    fn padded(on: &[bool]) -> Vec<u64> {
+        let mut m = vec![0u64; words_for(on.len()) + 2];
+        for (x, _) in on.iter().enumerate().filter(|(_, o)| **o) {
+            m[x / 64 + 1] |= 1 << (x % 64);
+        }
+        m
+    }
+
+    /// Labels `mask` by bands and by runs at every level: the same regions in the same order
+    /// and the same label image (painted over a stale one), for each of `min_areas`.
+    fn bands_agree_with_runs(mask: &[u8], grey: &[u8], w: usize, h: usize, min_areas: &[u64]) {
+        let (mv, gv) = (
+            GrayView::packed(mask, w, h).unwrap(),
+            GrayView::packed(grey, w, h).unwrap(),
+        );
+        let mut want = Vec::new();
+        let mut want_labels = LabelImage::new(w, h).unwrap();
+        let k0 = Kernels::new(Dispatch::Scalar).unwrap();
+        for &min_area in min_areas {
+            let mut s = RegionScratch::default();
+            label_by_runs(
+                k0,
+                mv,
+                gv,
+                min_area,
+                &mut s,
+                &mut want,
+                Some(&mut want_labels),
+            );
+            for d in Dispatch::available() {
+                let k = Kernels::new(d).unwrap();
+                let (mut got, mut plain) = (Vec::new(), Vec::new());
+                let mut labels = LabelImage::new(w, h).unwrap();
+                labels.as_raw_mut().fill(9);
+                label_mask(k, mv, gv, min_area, &mut s, &mut got, Some(&mut labels));
+                assert_eq!(got, want, "{d} {w}x{h} min_area {min_area}");
+                assert_eq!(labels.as_raw(), want_labels.as_raw(), "{d} {w}x{h}");
+                label_mask(k, mv, gv, min_area, &mut s, &mut plain, None);
+                assert_eq!(plain, want, "{d} {w}x{h} min_area {min_area}");
+            }
+        }
+    }
+
+    /// Every mask of up to 10 pixels (every width and height with `w * h <= 10`, odd heights
+    /// and one-row and one-column masks among them) and a third of those of 3x4, 4x3, 2x6 and
+    /// 6x2 pixels, labelled by bands, equal labelling by runs: every diagonal across and
+    /// inside a band, every band run without a top-row pixel.
+    #[test]
+    fn bands_equal_runs_on_every_small_mask() {
+        let small = (1..=10usize).flat_map(|w| (1..=10 / w).map(move |h| (w, h, 1)));
+        for (w, h, step) in small.chain([(3, 4, 3), (4, 3, 3), (2, 6, 3), (6, 2, 3)]) {
+            let n = w * h;
+            let grey: Vec<u8> = (0..n).map(|i| (i * 37 % 251) as u8 + 1).collect();
+            for bits in (0u32..1 << n).step_by(step) {
+                let mask: Vec<u8> = (0..n).map(|i| ((bits >> i) & 1) as u8 * 200).collect();
+                let min_areas: &[u64] = if bits % 5 == 0 { &[1, 2, 3] } else { &[1] };
+                bands_agree_with_runs(&mask, &grey, w, h, min_areas);
+            }
+        }
+    }
+
+    /// Random masks of every density, widths around the 64-pixel words and the 8-pixel
+    /// blocks, odd and even heights: bands equal runs.
+    #[test]
+    fn bands_equal_runs_on_random_masks() {
+        let mut next = rng(0x9E37_79B9_7F4A_7C15);
+        for case in 0..300 {
+            let w = match case % 3 {
+                0 => 1 + (next() % 200) as usize,
+                1 => [1, 7, 8, 9, 63, 64, 65, 127, 128, 129, 191, 193][case / 3 % 12],
+                _ => 60 + (next() % 10) as usize,
+            };
+            let h = 1 + (next() % 13) as usize;
+            let density = next() % 257;
+            let mask: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    if next() % 256 < density {
+                        1 + (next() % 255) as u8
+                    } else {
+                        0
+                    }
+                })
+                .collect();
+            let grey: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
+            bands_agree_with_runs(&mask, &grey, w, h, &[1, 2, 3]);
+        }
+    }
+
+    /// Long band runs that touch the band above only at one pair of pixels far from their
+    /// ends (so that the adjacency test scans several 64-bit windows), beside a checkerboard
+    /// (one region) that keeps the runs short on average: bands equal runs, and the two long
+    /// pieces join exactly when the pair is diagonal or vertical.
+    #[test]
+    fn long_band_runs_touch_only_where_their_pixels_do() {
+        let (w, h) = (420, 4);
+        for a in [
+            0usize, 1, 61, 62, 63, 64, 65, 124, 125, 126, 127, 186, 187, 188, 250, 299,
+        ] {
+            for d in [-2i64, -1, 0, 1, 2] {
+                let c = a as i64 + d;
+                if !(0..300).contains(&c) {
+                    continue;
+                }
+                let mut mask = vec![0u8; w * h];
+                // Rows 0 and 3 full over columns 0..300; row 1 has one pixel at `c`, row 2
+                // one at `a`: the bands are (0, 1) and (2, 3).
+                for x in 0..300 {
+                    mask[x] = 1;
+                    mask[3 * w + x] = 1;
+                }
+                mask[w + c as usize] = 1;
+                mask[2 * w + a] = 1;
+                for y in 0..h {
+                    for x in (310..w).filter(|x| (x + y) % 2 == 0) {
+                        mask[y * w + x] = 1;
+                    }
+                }
+                let grey: Vec<u8> = (0..w * h).map(|i| (i % 253) as u8).collect();
+                bands_agree_with_runs(&mask, &grey, w, h, &[1, 100]);
+                let (mv, gv) = (
+                    GrayView::packed(&mask, w, h).unwrap(),
+                    GrayView::packed(&grey, w, h).unwrap(),
+                );
+                for level in Dispatch::available() {
+                    let mut out = Vec::new();
+                    let k = Kernels::new(level).unwrap();
+                    label_mask(
+                        k,
+                        mv,
+                        gv,
+                        100,
+                        &mut RegionScratch::default(),
+                        &mut out,
+                        None,
+                    );
+                    let joined = d.abs() <= 1;
+                    assert_eq!(out.len(), if joined { 2 } else { 3 }, "{level} a {a} d {d}");
+                }
+            }
+        }
+    }
+
+    /// The prefix sums of a band (scalar and AVX2) give the statistics of word operations
+    /// over any range of columns, on random rows of widths around the blocks and words.
+    #[test]
+    fn band_prefix_sums_match_word_statistics() {
+        let mut next = rng(0xD1B5_4A32_D192_ED03);
+        for case in 0..200 {
+            let w = if case % 2 == 0 {
+                1 + (next() % 300) as usize
+            } else {
+                [1, 7, 8, 9, 15, 16, 17, 63, 64, 65, 200][case / 2 % 11]
+            };
+            let (pa, pb): (Vec<bool>, Vec<bool>) = (0..w)
+                .map(|_| (next().is_multiple_of(2), next().is_multiple_of(3)))
+                .unzip();
+            let (ga, gb): (Vec<u8>, Vec<u8>) = (0..w).map(|_| (next() as u8, next() as u8)).unzip();
+            let (top, bottom) = (padded(&pa), padded(&pb));
+            let rows = BandRows {
+                top: &top,
+                bottom: &bottom,
+                top_px: &ga,
+                bottom_px: &gb,
+            };
+            let mut sums = vec![Prefix::default()];
+            band_prefix(rows, w, &mut sums[0]);
+            #[cfg(target_arch = "x86_64")]
+            if Dispatch::Avx2.is_supported() {
+                let mut p = Prefix::default();
+                // SAFETY: AVX2 is supported on this CPU.
+                unsafe { super::band_prefix_avx2(rows, w, &mut p) };
+                sums.push(p);
+            }
+            let k = Kernels::new(Dispatch::Scalar).unwrap();
+            for _ in 0..20 {
+                let x0 = (next() % w as u64) as usize;
+                let x1 = x0 + 1 + (next() % (w - x0) as u64) as usize;
+                let (ta, tx, ti, _, _) = span_stats(k, &top[1..], &ga, x0, x1);
+                let (ba, bx, bi, _, _) = span_stats(k, &bottom[1..], &gb, x0, x1);
+                for p in &sums {
+                    assert_eq!(p.count.len(), w + 1, "width {w}");
+                    let s = p.band_stats(x0, x1);
+                    assert_eq!(
+                        (s.top, s.bottom, s.sum_x, s.sum_i),
+                        (ta, ba, tx + bx, ti + bi)
+                    );
+                }
+            }
+        }
+    }
+
+    /// The adjacency test of two band runs equals a pixel-by-pixel search, on random rows
+    /// and every pair of runs that may touch (short ones and ones longer than a window).
+    #[test]
+    fn touches_equals_a_pixel_search() {
+        let mut next = rng(0x2545_F491_4F6C_DD1D);
+        for case in 0..300 {
+            let w = 1 + (next() % 400) as usize;
+            let fill = [2u64, 4, 16, 64][case % 4];
+            let (mut a, mut c) = (vec![false; w], vec![false; w]);
+            for v in a.iter_mut().chain(c.iter_mut()) {
+                *v = !next().is_multiple_of(fill);
+            }
+            // Runs of a row: the stretches between its gaps (where its bits are 0), so that
+            // the columns just outside a run are clear, as the test requires.
+            let runs = |cut: u64, next: &mut dyn FnMut() -> u64| {
+                let mut v = Vec::new();
+                let mut x = 0;
+                while x < w {
+                    let x0 = x;
+                    while x < w && (x == x0 || !next().is_multiple_of(cut)) {
+                        x += 1;
+                    }
+                    v.push((x0, x));
+                    x += 1;
+                }
+                v
+            };
+            let ra = runs(40, &mut next);
+            let rc = runs(40, &mut next);
+            // Clear the column after each run (the gap) in its row.
+            for &(_, x1) in &ra {
+                if x1 < w {
+                    a[x1] = false;
+                }
+            }
+            for &(_, x1) in &rc {
+                if x1 < w {
+                    c[x1] = false;
+                }
+            }
+            let (pa, pc) = (padded(&a), padded(&c));
+            for &(x0, x1) in &ra {
+                for &(q0, q1) in rc.iter().filter(|&&(q0, q1)| q0 <= x1 && x0 <= q1) {
+                    let want = (x0..x1).any(|x| {
+                        a[x] && (x.saturating_sub(1)..(x + 2).min(w))
+                            .any(|y| (q0..q1).contains(&y) && c[y])
+                    });
+                    assert_eq!(
+                        touches(&pa, &pc, (x0, x1), (q0, q1)),
+                        want,
+                        "{x0}..{x1} {q0}..{q1}"
+                    );
+                }
+            }
+        }
+    }
 
     /// Runs found from bitmasks (long runs across words, runs ending at the row's end, words
     /// skipped four at a time, one-pixel runs) equal a pixel-by-pixel scan, with their sums.

@@ -227,13 +227,6 @@ impl Kernels {
         self.level
     }
 
-    /// Whether the level guarantees the POPCNT and BMI1 instructions (every x86-64 SIMD level
-    /// does), so that bit-counting code may be compiled for them.
-    #[inline]
-    pub(crate) fn has_popcnt(&self) -> bool {
-        matches!(self.level, Dispatch::Avx2 | Dispatch::Avx512)
-    }
-
     /// Whether the level is [`Dispatch::Avx512`] (F, BW, VL, POPCNT, BMI1 guaranteed).
     #[inline]
     pub(crate) fn is_avx512(&self) -> bool {
