@@ -4,14 +4,17 @@
 //! Ids:
 //! - `to_gray_{format}/{w}x{h}`: [`to_gray_dispatch`] at the best level of this CPU;
 //!   `to_gray_{format}/scalar/{w}x{h}`: the portable path forced (the code before SIMD).
-//! - `floor_{format}/{w}x{h}`: the fastest read of the same source bytes plus one write of the
-//!   grey destination (a wide XOR fold of the source, then a fill of the destination): what a
-//!   conversion at memory speed costs (the YUYV kernel, one `and` and one pack per 32 pixels,
-//!   ties it). `memcpy_{format}/{w}x{h}` copies the source bytes instead (reads them and
-//!   writes as many).
+//! - `floor_{format}/{w}x{h}` and `floor_nt_{format}/{w}x{h}`: one read of the same source
+//!   bytes and one write of the grey destination, fused (per 32 destination bytes an AVX2 XOR
+//!   of the source bytes under them and a store; `floor_nt_` with non-temporal stores): what a
+//!   conversion at memory speed costs; take the faster of the two per size. (A fold of the
+//!   whole source then a fill of the destination, the floor before, was 1.3-1.9x slower on
+//!   frames in cache.) `memcpy_{format}/{w}x{h}` copies the source bytes instead (reads them
+//!   and writes as many).
 //! - `resize_area_to_200x150/{w}x{h}` and `resize_area_by_0.37/{w}x{h}` (an arbitrary ratio:
 //!   `0.37 w x 0.37 h`, rounded): [`resize_area_with`] with a warm [`ResizeScratch`], also with
-//!   a `scalar/` id; `floor_grey/{w}x{h}` reads the grey source once.
+//!   a `scalar/` id; `floor_resize_area_to_200x150/{w}x{h}` and `floor_resize_area_by_0.37/...`
+//!   read the grey source once (AVX2 XOR fold) and write that target's destination once.
 //!
 //! Each size replays 8 source frames (as the pipeline bench does): from 640x480 up a frame comes
 //! from L3 or memory, as a frame straight from a camera would; the 8 frames of 200x150 and
@@ -42,35 +45,135 @@ fn grey_frames(w: usize, h: usize) -> Vec<GrayImage> {
         .collect()
 }
 
-/// XOR of every 32-byte block of `src` (folded to one word), written over all of `dst`: one
-/// read of the source and one write of the destination. Compiled for AVX2 when the CPU has it.
-fn read_write(src: &[u8], dst: &mut [u8]) {
+/// The memory-speed floor of a conversion: one read of `src` and one write of `dst`, fused (per
+/// 32 destination bytes, an XOR of the `src.len() / dst.len()` times as many source bytes under
+/// them, then a store), with non-temporal stores when `stream`. AVX2 when the CPU has it
+/// (`src.len()` must be `dst.len()` times a whole number).
+fn read_write(src: &[u8], dst: &mut [u8], stream: bool) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { read_write_avx2(src, dst) };
+        return unsafe { read_write_avx2(src, dst, stream) };
     }
-    read_write_plain(src, dst)
+    let _ = stream;
+    let k = src.len() / dst.len();
+    let mut acc = 0u8;
+    for (d, s) in dst.iter_mut().zip(src.chunks_exact(k)) {
+        acc ^= s.iter().fold(0, |x, &b| x ^ b);
+        *d = acc;
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn read_write_avx2(src: &[u8], dst: &mut [u8]) {
-    read_write_plain(src, dst)
+unsafe fn read_write_avx2(src: &[u8], dst: &mut [u8], stream: bool) {
+    let k = src.len() / dst.len();
+    assert!(k >= 1 && src.len() == k * dst.len());
+    // SAFETY: AVX2 is enabled here; `src.len() == k * dst.len()`.
+    unsafe {
+        match (k, stream) {
+            (1, false) => read_write_k::<1, false>(src, dst),
+            (2, false) => read_write_k::<2, false>(src, dst),
+            (3, false) => read_write_k::<3, false>(src, dst),
+            (4, false) => read_write_k::<4, false>(src, dst),
+            (1, true) => read_write_k::<1, true>(src, dst),
+            (2, true) => read_write_k::<2, true>(src, dst),
+            (3, true) => read_write_k::<3, true>(src, dst),
+            (4, true) => read_write_k::<4, true>(src, dst),
+            _ => {
+                let mut acc = 0u8;
+                for (d, s) in dst.iter_mut().zip(src.chunks_exact(k)) {
+                    acc ^= s.iter().fold(0, |x, &b| x ^ b);
+                    *d = acc;
+                }
+            }
+        }
+    }
 }
 
-#[inline(always)]
-fn read_write_plain(src: &[u8], dst: &mut [u8]) {
-    let mut acc = [0u64; 16];
+/// [`read_write_avx2`] for `K` source bytes per destination byte: per 32 destination bytes,
+/// the XOR of the `32 K` source bytes under them, stored (non-temporal when `STREAM`).
+///
+/// # Safety
+/// The CPU must support AVX2, and `src.len() == K * dst.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn read_write_k<const K: usize, const STREAM: bool>(src: &[u8], dst: &mut [u8]) {
+    use std::arch::x86_64::*;
+    // Non-temporal stores need 32-byte aligned destinations: from the first aligned block on.
+    let skip = if STREAM {
+        dst.as_ptr().align_offset(32).min(dst.len())
+    } else {
+        0
+    };
+    let fold = |i: usize| src[K * i..K * (i + 1)].iter().fold(0, |x, &b| x ^ b);
+    for (i, b) in dst[..skip].iter_mut().enumerate() {
+        *b = fold(i);
+    }
+    let full = (dst.len() - skip) / 32;
+    let (s, d) = (src.as_ptr(), dst.as_mut_ptr());
+    for i in 0..full {
+        let at = skip + 32 * i;
+        // SAFETY: destination bytes `at .. at + 32` and the `32 K` source bytes under them are
+        // inside the buffers (`at + 32 <= dst.len()`, `src.len() == K * dst.len()`).
+        unsafe {
+            let p = s.add(K * at);
+            let mut x = _mm256_loadu_si256(p.cast());
+            for j in 1..K {
+                x = _mm256_xor_si256(x, _mm256_loadu_si256(p.add(32 * j).cast()));
+            }
+            if STREAM {
+                _mm256_stream_si256(d.add(at).cast(), x);
+            } else {
+                _mm256_storeu_si256(d.add(at).cast(), x);
+            }
+        }
+    }
+    if STREAM {
+        _mm_sfence();
+    }
+    let tail = skip + 32 * full;
+    for (i, b) in dst.iter_mut().enumerate().skip(tail) {
+        *b = fold(i);
+    }
+}
+
+/// The floor of a resize: one read of the grey source (four 32-byte XOR accumulators, AVX2
+/// when the CPU has it), then one write of the destination.
+fn read_then_write(src: &[u8], dst: &mut [u8]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        let folded = unsafe { fold_avx2(src) };
+        dst.fill(folded | 1);
+        return;
+    }
+    dst.fill(src.iter().fold(0, |x, &b| x ^ b) | 1);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fold_avx2(src: &[u8]) -> u8 {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm256_setzero_si256(); 4];
     let blocks = src.chunks_exact(128);
     let tail = blocks.remainder();
     for b in blocks {
-        for (a, w) in acc.iter_mut().zip(b.chunks_exact(8)) {
-            *a ^= u64::from_le_bytes(w.try_into().unwrap());
+        for (j, a) in acc.iter_mut().enumerate() {
+            // SAFETY: bytes `32 j .. 32 j + 32` of the 128 in `b`.
+            *a = _mm256_xor_si256(*a, unsafe {
+                _mm256_loadu_si256(b.as_ptr().add(32 * j).cast())
+            });
         }
     }
-    let folded = acc.iter().fold(0u64, |x, &a| x ^ a) ^ tail.iter().map(|&b| b as u64).sum::<u64>();
-    dst.fill(folded as u8 | 1);
+    let x = _mm256_xor_si256(
+        _mm256_xor_si256(acc[0], acc[1]),
+        _mm256_xor_si256(acc[2], acc[3]),
+    );
+    let mut lanes = [0u8; 32];
+    // SAFETY: `lanes` is 32 writable bytes.
+    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), x) };
+    lanes.iter().chain(tail).fold(0, |x, &b| x ^ b)
 }
 
 /// `name/{w}x{h}` in `group`, timing `run(frame index)` over the rotating frames.
@@ -117,16 +220,18 @@ fn bench_to_gray(c: &mut Criterion) {
             floor.push((w, h, srcs));
         }
         conv.finish();
-        let mut group = c.benchmark_group(format!("floor_{name}"));
-        for (w, h, srcs) in &floor {
-            let mut dst = vec![0u8; w * h];
-            group.throughput(Throughput::Elements((w * h) as u64));
-            bench_rotating(&mut group, size_id(*w, *h), |i| {
-                read_write(black_box(&srcs[i]), &mut dst);
-                black_box(dst[0]);
-            });
+        for (id, stream) in [("floor", false), ("floor_nt", true)] {
+            let mut group = c.benchmark_group(format!("{id}_{name}"));
+            for (w, h, srcs) in &floor {
+                let mut dst = vec![0u8; w * h];
+                group.throughput(Throughput::Elements((w * h) as u64));
+                bench_rotating(&mut group, size_id(*w, *h), |i| {
+                    read_write(black_box(&srcs[i]), &mut dst, stream);
+                    black_box(dst[0]);
+                });
+            }
+            group.finish();
         }
-        group.finish();
         let mut group = c.benchmark_group(format!("memcpy_{name}"));
         for (w, h, srcs) in &floor {
             let mut dst = vec![0u8; w * h * bpp];
@@ -169,16 +274,19 @@ fn bench_resize(c: &mut Criterion) {
         }
         group.finish();
     }
-    let mut group = c.benchmark_group("floor_grey");
-    for (&(w, h), frames) in SIZES.iter().zip(&frames) {
-        let mut dst = vec![0u8; 200 * 150];
-        group.throughput(Throughput::Elements((w * h) as u64));
-        bench_rotating(&mut group, size_id(w, h), |i| {
-            read_write(black_box(frames[i].as_raw()), &mut dst);
-            black_box(dst[0]);
-        });
+    for (name, target) in targets {
+        let mut group = c.benchmark_group(format!("floor_{name}"));
+        for (&(w, h), frames) in SIZES.iter().zip(&frames) {
+            let (dw, dh) = target(w, h);
+            let mut dst = vec![0u8; dw * dh];
+            group.throughput(Throughput::Elements((w * h) as u64));
+            bench_rotating(&mut group, size_id(w, h), |i| {
+                read_then_write(black_box(frames[i].as_raw()), &mut dst);
+                black_box(dst[0]);
+            });
+        }
+        group.finish();
     }
-    group.finish();
 }
 
 criterion_group!(benches, bench_to_gray, bench_resize);

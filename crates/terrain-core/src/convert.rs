@@ -302,6 +302,183 @@ pub struct ResizeScratch {
     /// Weighted column sums of the current output row.
     cols32: Vec<u32>,
     cols64: Vec<u64>,
+    /// The tables of the horizontal-first AVX2 path (mild ratios; see [`HFirst`]).
+    hfirst: HFirst,
+}
+
+/// The horizontal-first resize (AVX2) for mild ratios: each source row is first reduced
+/// horizontally to `dw` 16-bit sums, 8 outputs per vector (two groups of 4 outputs, each group
+/// gathered by `pshufb` from a 16-byte window of the row and weighted by `pmaddwd`), into a ring
+/// of the last `rows` such rows; each output row then adds up its source rows' sums with their
+/// vertical weights and divides. The weights are the overlaps divided by `gcd(sw, dw)` and
+/// `gcd(sh, dh)`, so an output's sums total at most `255 * sx * sy` with `sx = sw / gcd(sw, dw)`,
+/// `sy = sh / gcd(sh, dh)` and the divisor is `d = sx * sy` (the same rounding as the full
+/// divisor: see [`resize_area`]).
+///
+/// Available (`ok`) when every group's taps fit 16 bytes, an output has at most 8 taps,
+/// `sh <= 4 dh`, `sw >= 16`, `dw >= 32`, and a divisor plan exists: 16-bit vertical sums and a
+/// `pmulhuw` divide when `255 d + d / 2 < 2^16`; else 32-bit sums, of the row sums offset by
+/// `-32768` (so `pmaddwd` reads them as `i16`) when `sx <= 257` (a row sum fits `u16`), of
+/// 32-bit row sums with `pmulld` beyond (`wide`), divided by an `f32` multiply ([`div_f32`])
+/// or the multiply-shift of [`magic_divisor`].
+#[derive(Debug, Clone, Default)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+struct HFirst {
+    ok: bool,
+    /// Word pairs per output (`ceil(taps / 2)`, 1 to 4).
+    pairs: usize,
+    /// Per block of 16 outputs (starts `0, 16, ...`, the last moved back to `dw - 16`): the
+    /// window start of its four groups of 4.
+    bases: Vec<[u32; 4]>,
+    /// Per block and pair `p`, two masks of 32 bytes (groups 0-1, groups 2-3): dword `j` of
+    /// lane `l` of mask `v` picks, as two zero-extended words, taps `2 p` and `2 p + 1` of
+    /// output `4 (2 v + l) + j` of the block (`0x80`: none).
+    masks: Vec<u8>,
+    /// The weights matching the masks, 16 per mask (0 for missing taps).
+    weights: Vec<i16>,
+    /// The reduced row weights, indexed as `y_weights`.
+    y_weights: Vec<i16>,
+    /// Rows in the ring: the most source rows an output row reads.
+    rows: usize,
+    /// The ring of horizontal sums, `rows * dw`.
+    ring: Vec<u16>,
+    /// Row sums over 16 bits (`sx > 257`): the ring in 32 bits, no offset, 32-bit multiplies.
+    wide: bool,
+    ring32: Vec<u32>,
+    /// The divisor `sx * sy` and `sy`.
+    d: u64,
+    sy: u64,
+    /// 16-bit mode: `floor(n / d) == mulhi(n, m) >> k` for every `n <= 255 d + d / 2`.
+    div16: Option<(u16, u32)>,
+    /// 32-bit mode: the reciprocal of `d` as `f32` when it divides exactly (see [`div_f32`]),
+    /// else the multiply-shift of `d`.
+    inv: Option<f32>,
+    magic: Option<(u64, u32)>,
+}
+
+impl HFirst {
+    /// Builds the tables for `sw x sh -> dw x dh` from the row spans and weights of the scratch
+    /// (`y_span`, `y_weights`), or leaves `ok` false when the path does not apply.
+    fn prepare(
+        &mut self,
+        (sw, sh, dw, dh): (usize, usize, usize, usize),
+        y_span: &[(usize, usize, usize)],
+        y_weights: &[u32],
+    ) {
+        self.ok = false;
+        let (swu, shu, dwu, dhu) = (sw as u64, sh as u64, dw as u64, dh as u64);
+        if sw < 16 || dw < 32 || shu > 4 * dhu {
+            return;
+        }
+        let (gx, gy) = (gcd(swu, dwu), gcd(shu, dhu));
+        let (sx, sy) = (swu / gx, shu / gy);
+        if sy > i16::MAX as u64 || dwu / gx > i16::MAX as u64 {
+            return;
+        }
+        let taps = (0..dwu)
+            .map(|o| {
+                let (a, b) = source_span(o, swu, dwu);
+                b - a
+            })
+            .max()
+            .unwrap_or(0);
+        if taps > 8 {
+            return;
+        }
+        let pairs = taps.div_ceil(2) as usize;
+        self.pairs = pairs;
+        let blocks = dw.div_ceil(16);
+        self.bases.clear();
+        self.masks.clear();
+        self.masks.resize(blocks * pairs * 64, 0x80);
+        self.weights.clear();
+        self.weights.resize(blocks * pairs * 32, 0);
+        for b in 0..blocks {
+            let o0 = (16 * b).min(dw - 16);
+            let mut base = [0u32; 4];
+            for (g, base) in base.iter_mut().enumerate() {
+                let first = o0 + 4 * g;
+                let (start, _) = source_span(first as u64, swu, dwu);
+                let (_, end) = source_span(first as u64 + 3, swu, dwu);
+                let at = start.min(swu - 16);
+                if end - at > 16 {
+                    return;
+                }
+                *base = at as u32;
+                let (v, lane) = (g / 2, g % 2);
+                for j in 0..4 {
+                    let o = (first + j) as u64;
+                    let (x0, x1) = source_span(o, swu, dwu);
+                    for ix in x0..x1 {
+                        let t = (ix - x0) as usize;
+                        let (p, half) = (t / 2, t % 2);
+                        let vec = (b * pairs + p) * 2 + v;
+                        self.masks[vec * 32 + 16 * lane + 4 * j + 2 * half] = (ix - at) as u8;
+                        self.weights[vec * 16 + 8 * lane + 2 * j + half] =
+                            (overlap(o, ix, swu, dwu) / gx) as i16;
+                    }
+                }
+            }
+            self.bases.push(base);
+        }
+        self.y_weights.clear();
+        self.y_weights
+            .extend(y_weights.iter().map(|&w| (w as u64 / gy) as i16));
+        self.rows = y_span.iter().map(|&(_, a, b)| b - a).max().unwrap_or(1);
+        if self.rows > 8 {
+            return;
+        }
+        // Row sums over 16 bits: kept in 32 bits (`ring32`), summed with 32-bit multiplies.
+        self.wide = sx > 257;
+        self.ring.clear();
+        self.ring32.clear();
+        if self.wide {
+            self.ring32.resize(self.rows * dw, 0);
+        } else {
+            self.ring.resize(self.rows * dw, 0);
+        }
+        let d = sx * sy;
+        self.d = d;
+        self.sy = sy;
+        self.div16 = div16(d).filter(|_| !self.wide);
+        let wide = self.div16.is_none();
+        self.inv = div_f32(d).filter(|_| wide);
+        self.magic = magic_divisor(d).filter(|_| wide && self.inv.is_none());
+        self.ok = self.div16.is_some() || self.inv.is_some() || self.magic.is_some();
+    }
+}
+
+/// The smallest `f32` at least `1 / d`, when `floor(n / d) == trunc(n as f32 * inv)` (`f32`
+/// product, rounded to nearest) for every `n <= 255 d + d / 2`; `None` otherwise. Checked at
+/// both sides of every multiple of `d` in that range: `n as f32` is exact below `2^24`, and
+/// the product and the truncation do not decrease as `n` grows, so the quotient is right on
+/// every `n` between those checks too.
+fn div_f32(d: u64) -> Option<f32> {
+    let n_max = 255 * d + d / 2;
+    if d == 0 || n_max >= 1 << 24 {
+        return None;
+    }
+    let mut inv = (1.0 / d as f64) as f32;
+    if (inv as f64) < 1.0 / d as f64 {
+        inv = f32::from_bits(inv.to_bits() + 1);
+    }
+    let q = |n: u64| ((n as f32) * inv) as u64;
+    let exact = (1..=255).all(|k| q(k * d) == k && q(k * d - 1) == k - 1) && q(n_max) == 255;
+    exact.then_some(inv)
+}
+
+/// `(m, k)` with `floor(n / d) == ((n * m) >> 16) >> k` for every `n <= 255 d + d / 2`, when
+/// that bound is below `2^16` (checked for every such `n`); `None` otherwise.
+fn div16(d: u64) -> Option<(u16, u32)> {
+    let n_max = 255 * d + d / 2;
+    if n_max >= 1 << 16 {
+        return None;
+    }
+    (0..16u32).find_map(|k| {
+        let m = (1u64 << (16 + k)).div_ceil(d);
+        (m <= u16::MAX as u64 && (0..=n_max).all(|n| ((n * m) >> 16) >> k == n / d))
+            .then_some((m as u16, k))
+    })
 }
 
 impl ResizeScratch {
@@ -417,6 +594,8 @@ impl ResizeScratch {
                 }
             }
         }
+        self.hfirst
+            .prepare((sw, sh, dw, dh), &self.y_span, &self.y_weights);
         self.sizes = (sw, sh, dw, dh);
     }
 }
@@ -451,11 +630,13 @@ fn magic_divisor(d: u64) -> Option<(u64, u32)> {
 /// allocation once the scratch has seen the sizes), at the scratch's dispatch level. Two passes
 /// per output row: the source rows under it are summed column by column with their vertical
 /// weights, then each output pixel takes its horizontal taps of those sums. 32-bit sums while
-/// `255 * src_w * src_h` fits, 64-bit beyond. The AVX2 path (AVX2 and AVX-512 levels) sums two
-/// source rows per instruction over 32 or 64 columns (16-bit sums when the row weights, divided
-/// by `gcd(src_h, dst_h)`, are small), and 8 output pixels at a time, dividing by a multiply
-/// and a shift (and copies the rows when the sizes are equal); it gives the same bytes as the
-/// portable path.
+/// `255 * src_w * src_h` fits, 64-bit beyond. The AVX2 path (AVX2 and AVX-512 levels) copies
+/// the rows when the sizes are equal; on mild ratios (at most about 3.5 source columns and 4
+/// source rows per output pixel) it reduces each source row horizontally first, 8 outputs per
+/// shuffle and `pmaddwd`, then adds up the reduced rows (1.1-2.5x the vertical-first kernel);
+/// otherwise it sums two source rows per instruction over 32 or 64 columns (16-bit sums when
+/// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time,
+/// dividing by a multiply and a shift. Every path gives the same bytes as the portable one.
 pub fn resize_area_with(
     src: GrayView<'_>,
     dst: &mut GrayImage,
@@ -490,6 +671,14 @@ pub fn resize_area_with(
         for (y, out) in dst.rows_mut().enumerate() {
             out.copy_from_slice(src.row(y));
         }
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if use_avx2(level) && scratch.hfirst.ok {
+        let hf = &mut scratch.hfirst;
+        // SAFETY: `use_avx2` checked that this CPU runs AVX2; the tables were made for these
+        // sizes (`prepare`).
+        unsafe { x86::resize_hfirst(src, dst, hf, &scratch.y_span) };
         return Ok(());
     }
     #[cfg(target_arch = "x86_64")]
@@ -630,4 +819,80 @@ pub fn resize_area_to(src: GrayView<'_>, width: usize, height: usize) -> Result<
     let mut dst = GrayImage::new(width, height)?;
     resize_area(src, &mut dst)?;
     Ok(dst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 16-bit and `f32` divisions give `floor(n / d)` on every numerator of their range,
+    /// for divisors around powers of two and the bench's sizes; `None` only where the range
+    /// does not fit (16 bits, 2^24) or the `f32` product is inexact.
+    #[test]
+    fn fast_divisions_are_exact_on_their_whole_range() {
+        let mut f32_some = 0;
+        for d in [
+            1u64, 2, 3, 5, 7, 63, 64, 65, 100, 255, 256, 257, 1000, 1728, 4095, 5184, 7500, 38400,
+            65535, 65793, 65794, 100_000,
+        ] {
+            let n_max = 255 * d + d / 2;
+            match div16(d) {
+                Some((m, k)) => {
+                    assert!(n_max < 1 << 16, "d {d}");
+                    for n in 0..=n_max {
+                        assert_eq!(((n * m as u64) >> 16) >> k, n / d, "div16 d {d} n {n}");
+                    }
+                }
+                None => assert!(n_max >= 1 << 16 || d == 1, "div16 has a plan for d {d}"),
+            }
+            if let Some(inv) = div_f32(d) {
+                f32_some += 1;
+                assert!(n_max < 1 << 24);
+                for n in 0..=n_max {
+                    assert_eq!(((n as f32) * inv) as u64, n / d, "f32 d {d} n {n}");
+                }
+            } else {
+                assert!(n_max >= 1 << 24 || d > 4000, "f32 has a plan for d {d}");
+            }
+        }
+        assert!(f32_some >= 12, "the f32 division applies to most divisors");
+    }
+
+    /// The plan each size pair gets: the sizes of `tests/convert_dispatch.rs`
+    /// (`horizontal_first_modes_agree`) reach every mode of the horizontal-first path.
+    #[test]
+    fn horizontal_first_plans() {
+        let plan = |sw, sh, dw, dh| {
+            let mut s = ResizeScratch::default();
+            s.prepare(sw, sh, dw, dh);
+            let h = &s.hfirst;
+            let mode = match (h.wide, h.div16, h.inv, h.magic) {
+                _ if !h.ok => "none",
+                (false, Some(_), _, _) => "16",
+                (false, None, Some(_), _) => "f32",
+                (false, None, None, Some(_)) => "magic",
+                (true, None, Some(_), _) => "wide f32",
+                (true, None, None, Some(_)) => "wide magic",
+                _ => "none",
+            };
+            (mode, h.pairs, h.rows)
+        };
+        assert_eq!(plan(320, 240, 200, 150), ("16", 2, 3));
+        assert_eq!(plan(640, 480, 200, 150), ("16", 2, 4));
+        assert_eq!(plan(340, 100, 100, 50), ("16", 3, 2));
+        assert_eq!(plan(64, 48, 32, 24), ("16", 1, 2));
+        assert_eq!(plan(16, 1, 32, 1).0, "f32");
+        assert_eq!(plan(200, 150, 74, 56).0, "f32");
+        assert_eq!(plan(97, 50, 300, 170).0, "f32");
+        assert_eq!(plan(257, 257, 100, 100).0, "magic");
+        assert_eq!(plan(257, 301, 100, 100).0, "magic");
+        // Not taken: windows over 16 bytes, more than 4 source rows per output row, a source
+        // narrower than 16 or an output narrower than 32.
+        assert_eq!(plan(1280, 720, 200, 150).0, "none");
+        assert_eq!(plan(640, 480, 200, 100).0, "none");
+        assert_eq!(plan(15, 40, 32, 20).0, "none");
+        assert_eq!(plan(64, 40, 31, 20).0, "none");
+        assert_eq!(plan(640, 480, 237, 178).0, "wide magic");
+        assert_eq!(plan(600, 40, 259, 20).0, "wide f32");
+    }
 }
