@@ -4,7 +4,9 @@
 //! read of the frame at the fastest this CPU can: [`read_sum`], the floor any pipeline pays),
 //! `pipeline` the whole
 //! [`terrain_core::pipeline::Pipeline::process`] (also with a label image, and forced onto
-//! the scalar path). Ids are `{stage}/{w}x{h}` with
+//! the scalar path; `pipeline_cold` with the caches evicted before every call by
+//! [`evict_caches`], beside `read_cold`, one read of the frame after the same eviction). Ids
+//! are `{stage}/{w}x{h}` with
 //! `Throughput::Elements(w * h)`. Run them quickly with
 //! `cargo bench -p wheelleg-benches -- --warm-up-time 0.2 --measurement-time 0.5`.
 #![deny(missing_docs)]
@@ -81,6 +83,29 @@ pub fn checkerboard(w: usize, h: usize) -> GrayImage {
     GrayImage::from_vec(w, h, data).expect("a nonzero size")
 }
 
+/// Bytes of the buffer [`evict_caches`] sweeps: 8 MiB, eight times this machine's L2 and 2,048
+/// pages (more than the second-level TLB holds), so that after a sweep a frame, the pipeline's
+/// scratch and their page translations come from L3 or memory, as after OpenCV's calls.
+pub const EVICT_BYTES: usize = 8 << 20;
+
+/// A buffer for [`evict_caches`]: [`EVICT_BYTES`] bytes, every page touched once.
+pub fn eviction_buffer() -> Vec<u8> {
+    vec![1; EVICT_BYTES]
+}
+
+/// Pushes the caches' and the TLBs' contents out by writing one byte of every 64 of `buf`
+/// (every cache line, so the lines are dirty and take the old ones' place) and returns the sum
+/// of the bytes it read back (pass it to `black_box`). The `pipeline_cold` and `read_cold`
+/// benches call it untimed before every timed call.
+pub fn evict_caches(buf: &mut [u8]) -> u64 {
+    let mut sum = 0u64;
+    for line in buf.chunks_mut(64) {
+        line[0] = line[0].wrapping_add(1);
+        sum += line[line.len() - 1] as u64;
+    }
+    sum
+}
+
 /// The sum of the bytes of `data`, the fastest way this CPU can: with AVX2, one `vpsadbw` per
 /// 32 bytes into two accumulators (64 bytes per iteration), else a plain loop of 32-bit partial
 /// sums that LLVM vectorises for the baseline target. One read of a frame: the floor under any
@@ -129,6 +154,17 @@ fn read_sum_avx2(data: &[u8]) -> u64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn eviction_writes_every_line() {
+        let mut buf = vec![0u8; 200];
+        assert_eq!(super::evict_caches(&mut buf), 0);
+        let touched: Vec<usize> = (0..200).filter(|&i| buf[i] == 1).collect();
+        assert_eq!(touched, [0, 64, 128, 192]);
+        buf[199] = 5;
+        assert_eq!(super::evict_caches(&mut buf), 5);
+        assert_eq!(buf[0], 2);
+    }
+
     #[test]
     fn read_sums_agree() {
         for n in [0usize, 1, 31, 63, 64, 65, 1000, 70_000] {

@@ -9,6 +9,11 @@
 //! that block). The landmark bitmask of every row below it becomes runs (trailing-zero counts
 //! find their ends), each with the sum of its grey levels, ready for [`crate::regions`]'
 //! union-find over runs. No mask image is written.
+//!
+//! On frames smaller than [`PREFETCH_PIXELS`] the pass also prefetches the rows it will
+//! read [`LEAD_BYTES`] or more ahead, a block at a time: when the frame is not in the caches
+//! (a camera's new frame, or a call between other work) the blocks' descending order leaves the
+//! hardware prefetchers behind and every block would wait for memory.
 
 use crate::frame::GrayView;
 use crate::ground::IntensitySet;
@@ -45,9 +50,15 @@ pub(crate) fn scan_ground(
     let mut counts = [(0usize, 0usize); MAX_BLOCK];
     let mut horizon = None;
     let mut landmark_pixels = 0;
+    let lead = prefetch_lead(view.width(), view.height(), block);
     let mut top = view.height();
     while top > 0 {
         let first = top.saturating_sub(block);
+        if lead > 0 {
+            for y in first.saturating_sub(lead)..top.saturating_sub(lead) {
+                prefetch(view.row(y));
+            }
+        }
         let counts = &mut counts[..top - first];
         kernels.count_and_bits_rows(view, first..top, horizon_test, landmark_test, words, counts);
         // The lowest row of the block that meets the count is the horizon: it and the rows
@@ -99,6 +110,50 @@ pub(crate) fn scan_ground(
 /// The most rows in a block.
 const MAX_BLOCK: usize = 32;
 
+/// Frames of at least this many pixels (128 Ki) are not prefetched by [`scan_ground`]: their
+/// blocks are long enough for the hardware prefetchers, and a burst of a block's prefetches
+/// costs more than it saves when the frame is in the caches (640x480: 5 % slower hot, 3-6 %
+/// faster cold; 200x150 and 320x240: 2-6 % slower hot, 1.2x faster cold). The AVX2 row kernel
+/// prefetches frames of 512 Ki pixels and more itself.
+const PREFETCH_PIXELS: usize = 1 << 17;
+
+/// How far ahead (in bytes of the frame, at least) [`scan_ground`] prefetches rows: more than a
+/// memory latency's worth of the pass's work at its fastest (a 200-pixel row takes about 50
+/// ns), and small enough that the rows prefetched above the horizon for nothing cost little.
+const LEAD_BYTES: usize = 2048;
+
+/// The rows between a block and the block [`scan_ground`] prefetches while testing it: a
+/// whole number of blocks covering at least [`LEAD_BYTES`]; 0 (no prefetching) on frames of
+/// [`PREFETCH_PIXELS`] or more.
+fn prefetch_lead(width: usize, height: usize, block: usize) -> usize {
+    if width.saturating_mul(height) >= PREFETCH_PIXELS {
+        return 0;
+    }
+    let block_bytes = (block * width).max(1);
+    block * LEAD_BYTES.div_ceil(block_bytes)
+}
+
+/// Asks for the cache lines of `row` (a hint: it reads nothing and cannot fault).
+#[inline]
+fn prefetch(row: &[u8]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let start = row.as_ptr() as usize;
+        let end = start + row.len();
+        let mut line = start & !63;
+        while line < end {
+            let p = row.as_ptr().wrapping_add(line.wrapping_sub(start));
+            // SAFETY: SSE is part of every x86-64 CPU, and a prefetch of any address is only a
+            // hint (it reads nothing and cannot fault).
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) };
+            line += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = row;
+}
+
 /// The rows of one block of the scan: blocks are taken bottom-up and the rows inside a block
 /// top-down, so that memory is read forwards in stretches of `block` rows (the hardware
 /// prefetchers follow ascending addresses far better than descending ones: bottom-up row by
@@ -107,4 +162,25 @@ const MAX_BLOCK: usize = 32;
 /// [`MAX_BLOCK`].
 fn block_rows(width: usize) -> usize {
     (width / 64).clamp(1, MAX_BLOCK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{LEAD_BYTES, PREFETCH_PIXELS, block_rows, prefetch_lead};
+
+    #[test]
+    fn the_lead_is_whole_blocks_covering_the_lead_bytes() {
+        for (w, h) in [(1, 1), (7, 3), (64, 48), (200, 150), (320, 240), (400, 300)] {
+            let block = block_rows(w);
+            let lead = prefetch_lead(w, h, block);
+            assert!(w * h < PREFETCH_PIXELS, "{w}x{h}");
+            assert_eq!(lead % block, 0, "{w}x{h}");
+            assert!(lead * w >= LEAD_BYTES, "{w}x{h}: {lead} rows");
+            assert!((lead - block) * w < LEAD_BYTES, "{w}x{h}: {lead} rows");
+        }
+        assert_eq!(prefetch_lead(200, 150, 3), 12);
+        for (w, h) in [(640, 480), (1280, 720), (1920, 1080), (1 << 17, 1)] {
+            assert_eq!(prefetch_lead(w, h, block_rows(w)), 0, "{w}x{h}");
+        }
+    }
 }
