@@ -40,6 +40,7 @@ fn params(b: &mut Bytes<'_>) -> PipelineParams {
         min_area_ratio: b.f64_in(0.0, 1.0),
         min_landmark_area: u64::from(b.u8()),
         max_landmarks: b.range(0, 70),
+        min_landmark_contrast: DetectorParams::default().min_landmark_contrast,
         max_unmatched_landmarks: b.range(0, 8),
         require_landmarks: b.bool(),
         history_len: b.range(0, 70),

@@ -208,6 +208,7 @@ fn roboclaw_state<'py>(py: Python<'py>, m: &mut RoboClawModel) -> PyResult<Bound
     d.set_item("timeouts_tripped", s.timeouts_tripped)?;
     let cmds: Vec<&str> = s.commands.iter().map(|c| c.name()).collect();
     d.set_item("commands", cmds)?;
+    d.set_item("commands_dropped", s.commands.dropped())?;
     d.set_item("bad_crc_packets", s.bad_crc_packets)?;
     d.set_item("unknown_packets", s.unknown_packets)?;
     d.set_item("disconnected", s.disconnected)?;
@@ -218,7 +219,8 @@ fn roboclaw_state<'py>(py: Python<'py>, m: &mut RoboClawModel) -> PyResult<Bound
 /// An emulated RoboClaw. `state()`: `address`, `duty` (fractions of full, M1/left and
 /// M2/right), `speed` and `encoder` (counts/s, counts), `mode` (`"duty"` / `"speed"` each),
 /// `stopped`, `battery_volts`, `firmware`, `serial_timeout_s`, `timeouts_tripped`, `commands`
-/// (names, in order), `bad_crc_packets`, `unknown_packets`, `disconnected`, `time_s`.
+/// (names, in order: the latest 1,024), `commands_dropped` (older commands no longer listed),
+/// `bad_crc_packets`, `unknown_packets`, `disconnected`, `time_s`.
 #[pyclass(
     frozen,
     module = "wheelleg._native.emulator",
@@ -275,6 +277,7 @@ fn sabertooth_state<'py>(py: Python<'py>, m: &mut SabertoothModel) -> PyResult<B
     d.set_item("timeouts_tripped", s.timeouts_tripped)?;
     let cmds: Vec<&str> = s.commands.iter().map(|c| c.name()).collect();
     d.set_item("commands", cmds)?;
+    d.set_item("commands_dropped", s.commands.dropped())?;
     d.set_item("ignored_packets", s.ignored_packets)?;
     d.set_item("disconnected", s.disconnected)?;
     d.set_item("time_s", s.now.as_secs_f64())?;
@@ -283,7 +286,8 @@ fn sabertooth_state<'py>(py: Python<'py>, m: &mut SabertoothModel) -> PyResult<B
 
 /// An emulated Sabertooth. `state()`: `address`, `autobauded`, `duty` (fractions of full,
 /// motor 1/left and 2/right), `motor` (raw -127..127), `stopped`, `serial_timeout_s`,
-/// `timeouts_tripped`, `commands` (names), `ignored_packets`, `disconnected`, `time_s`.
+/// `timeouts_tripped`, `commands` (names, in order: the latest 1,024), `commands_dropped`
+/// (older commands no longer listed), `ignored_packets`, `disconnected`, `time_s`.
 #[pyclass(
     frozen,
     module = "wheelleg._native.emulator",
@@ -319,13 +323,14 @@ fn ssc32_state<'py>(py: Python<'py>, m: &mut Ssc32Model) -> PyResult<Bound<'py, 
     d.set_item("ignored_lines", m.ignored_lines())?;
     let cmds: Vec<&str> = m.history().iter().map(|c| c.name()).collect();
     d.set_item("commands", cmds)?;
+    d.set_item("commands_dropped", m.history().dropped())?;
     d.set_item("time_s", m.now().as_secs_f64())?;
     Ok(d)
 }
 
 /// An emulated SSC-32. `state()`: `pulses` (32 pulses now, us, 0 = off), `moving`,
-/// `connected`, `ignored_lines`, `commands` (names of the commands received, in order),
-/// `time_s`.
+/// `connected`, `ignored_lines`, `commands` (names of the commands received, in order: the
+/// latest 256), `commands_dropped` (older commands no longer listed), `time_s`.
 #[pyclass(frozen, module = "wheelleg._native.emulator", name = "Ssc32Emulator")]
 pub struct PySsc32Emulator {
     inner: Mutex<Option<Emulator<Ssc32Model>>>,
@@ -350,11 +355,13 @@ fn maestro_state<'py>(py: Python<'py>, m: &mut MaestroModel) -> PyResult<Bound<'
     d.set_item("connected", m.is_connected())?;
     let cmds: Vec<&str> = m.history().iter().map(|c| c.name()).collect();
     d.set_item("commands", cmds)?;
+    d.set_item("commands_dropped", m.history().dropped())?;
     Ok(d)
 }
 
 /// An emulated Pololu Maestro. `state()`: `pulses` (per channel now, us, 0 = off), `moving`,
-/// `errors`, `connected`, `commands` (names, in order).
+/// `errors`, `connected`, `commands` (names, in order: the latest 256), `commands_dropped` (older
+/// commands no longer listed).
 #[pyclass(frozen, module = "wheelleg._native.emulator", name = "MaestroEmulator")]
 pub struct PyMaestroEmulator {
     inner: Mutex<Option<Emulator<MaestroModel>>>,

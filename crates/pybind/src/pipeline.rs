@@ -311,6 +311,7 @@ fn detector_params(
         min_area_ratio,
         min_landmark_area: count("min_landmark_area", min_landmark_area)? as u64,
         max_landmarks: count("max_landmarks", max_landmarks)?,
+        min_landmark_contrast: DetectorParams::default().min_landmark_contrast,
         max_unmatched_landmarks: count("max_unmatched_landmarks", max_unmatched_landmarks)?,
         require_landmarks,
         history_len: count("history_len", history_len)?,

@@ -1,7 +1,7 @@
 //! The Maestro driver against its emulator over a real pseudo-terminal.
 
-use rover_hal::emulator::maestro::{MaestroEmulator, MaestroModel, MaestroModelConfig};
-use rover_hal::emulator::{Emulator, Fault, ManualClock, SharedClock};
+use rover_hal::emulator::maestro::{HISTORY, MaestroEmulator, MaestroModel, MaestroModelConfig};
+use rover_hal::emulator::{Emulator, Fault, LogLimit, ManualClock, SharedClock};
 use rover_hal::limits::{ChannelLimits, ServoLimits};
 use rover_hal::servo::maestro::{
     Framing, Maestro, MaestroCommand, MaestroConfig, error_bits, us_to_quarters,
@@ -434,5 +434,54 @@ fn on_the_wall_clock_is_moving_goes_true_then_false_after_the_duration() -> Resu
         t0.elapsed()
     );
     assert_eq!(drv.positions(&[0, 15])?, vec![1000, 1750]);
+    Ok(())
+}
+
+// ------------------------------------------------------------------ command log
+
+#[test]
+fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() -> Result<()> {
+    assert_eq!(
+        MaestroModel::default().history().limit(),
+        LogLimit::Latest(HISTORY)
+    );
+    let clock = Arc::new(ManualClock::new());
+    let model = MaestroModel::default().with_log_limit(LogLimit::Latest(10));
+    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
+    let mut drv = Maestro::open(emu.port_name(), BAUD, config())?;
+    let before = emu.with_model(|m| m.history().received());
+    // One position query per channel in turn: each is answered, so each has been taken in.
+    let n = HISTORY as u64 + 50;
+    for i in 0..n {
+        drv.positions(&[(i % 16) as u8])?;
+    }
+    let log = emu.with_model(|m| m.history().clone());
+    assert_eq!(log.len(), 10);
+    assert_eq!(log.received(), before + n);
+    assert_eq!(log.dropped(), before + n - 10);
+    let expected: Vec<MaestroCommand> = (n - 10..n)
+        .map(|i| MaestroCommand::GetPosition {
+            channel: (i % 16) as u8,
+        })
+        .collect();
+    assert_eq!(log.to_vec(), expected, "the newest 10, oldest first");
+    Ok(())
+}
+
+#[test]
+fn default_history_bound_holds_after_many_commands() -> Result<()> {
+    let (emu, _clock, mut drv) = setup();
+    let n = HISTORY as u64 * 2 + 7;
+    for _ in 0..n {
+        drv.is_moving()?;
+    }
+    let log = emu.with_model(|m| m.history().clone());
+    assert_eq!(log.len(), HISTORY);
+    assert_eq!(log.dropped(), log.received() - HISTORY as u64);
+    assert!(log.received() >= n);
+    assert!(
+        log.iter()
+            .all(|c| matches!(c, MaestroCommand::GetMovingState))
+    );
     Ok(())
 }

@@ -2,7 +2,7 @@
 
 use rover_hal::Error;
 use rover_hal::emulator::roboclaw::{DriveMode, RoboClawModel};
-use rover_hal::emulator::{Emulator, Fault, ManualClock};
+use rover_hal::emulator::{DEFAULT_LOG_LIMIT, Emulator, Fault, LogLimit, ManualClock};
 use rover_hal::motor::MotorController;
 use rover_hal::motor::roboclaw::{Command, Motor, RoboClaw, RoboClawConfig};
 use rover_hal::transport::RequestPolicy;
@@ -197,4 +197,121 @@ fn fault_plan_is_consumed_in_order() {
     assert!((rc.battery_volts().unwrap() - 12.0).abs() < 1e-6);
     assert!(emu.pending_faults().is_empty());
     assert_eq!(emu.stats().faulted_replies, 2);
+}
+
+// ------------------------------------------------------------------ command log
+
+/// `n` speed commands, each one distinct, through the driver and the pty.
+fn send_speeds(rc: &mut RoboClaw<serialport::TTYPort>, n: i32) {
+    for i in 0..n {
+        rc.set_speed(i, -i).unwrap();
+    }
+}
+
+#[test]
+fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() {
+    let clock = Arc::new(ManualClock::new());
+    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(16));
+    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
+    let cfg = RoboClawConfig {
+        policy: fast_policy(),
+        ..RoboClawConfig::default()
+    };
+    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    // Connecting sent one command (the serial timeout); then 300 speeds.
+    send_speeds(&mut rc, 300);
+    let log = emu.with_model(|m| m.state.commands.clone());
+    assert_eq!(log.limit(), LogLimit::Latest(16));
+    assert_eq!(log.len(), 16);
+    assert_eq!(log.received(), 301);
+    assert_eq!(log.dropped(), 301 - 16);
+    let expected: Vec<Command> = (284..300).map(|i| Command::SpeedBoth(i, -i)).collect();
+    assert_eq!(log.to_vec(), expected, "the newest 16, oldest first");
+    assert_eq!(log.last(), Some(&Command::SpeedBoth(299, -299)));
+    // A smaller bound set while running drops the oldest at once, counted.
+    emu.with_model(|m| m.state.commands.set_limit(LogLimit::Latest(4)));
+    rc.stop().unwrap();
+    let log = emu.with_model(|m| m.state.commands.clone());
+    assert_eq!(
+        log.to_vec(),
+        [
+            Command::SpeedBoth(297, -297),
+            Command::SpeedBoth(298, -298),
+            Command::SpeedBoth(299, -299),
+            Command::DutyBoth(0, 0),
+        ]
+    );
+    assert_eq!((log.dropped(), log.received()), (302 - 4, 302));
+}
+
+#[test]
+fn command_log_default_bound_holds_after_many_commands() {
+    let (emu, _clock, mut rc) = setup();
+    assert_eq!(
+        emu.with_model(|m| m.state.commands.limit()),
+        LogLimit::Latest(DEFAULT_LOG_LIMIT)
+    );
+    let n = DEFAULT_LOG_LIMIT as i32 + 200;
+    send_speeds(&mut rc, n);
+    let (len, dropped, last, first) = emu.with_model(|m| {
+        let log = &m.state.commands;
+        (
+            log.len(),
+            log.dropped(),
+            log.last().copied(),
+            log.first().copied(),
+        )
+    });
+    assert_eq!(len, DEFAULT_LOG_LIMIT);
+    assert_eq!(dropped, 201, "1 + {n} commands, {DEFAULT_LOG_LIMIT} kept");
+    assert_eq!(last, Some(Command::SpeedBoth(n - 1, 1 - n)));
+    assert_eq!(first, Some(Command::SpeedBoth(200, -200)));
+}
+
+#[test]
+fn unbounded_command_log_keeps_every_command() {
+    let clock = Arc::new(ManualClock::new());
+    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Unbounded);
+    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
+    let cfg = RoboClawConfig {
+        policy: fast_policy(),
+        ..RoboClawConfig::default()
+    };
+    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    let n = DEFAULT_LOG_LIMIT as i32 + 100;
+    send_speeds(&mut rc, n);
+    let log = emu.with_model(|m| m.state.commands.clone());
+    assert_eq!(log.len(), n as usize + 1);
+    assert_eq!(log.dropped(), 0);
+    assert_eq!(log.first(), Some(&Command::SetSerialTimeout(10)));
+    assert!(
+        log.iter()
+            .skip(1)
+            .zip(0..)
+            .all(|(c, i)| *c == Command::SpeedBoth(i, -i))
+    );
+}
+
+#[test]
+fn a_log_keeping_nothing_still_counts_every_command() {
+    let clock = Arc::new(ManualClock::new());
+    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(0));
+    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
+    let cfg = RoboClawConfig {
+        policy: fast_policy(),
+        ..RoboClawConfig::default()
+    };
+    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    send_speeds(&mut rc, 10);
+    let log = emu.with_model(|m| m.state.commands.clone());
+    assert!(log.is_empty());
+    assert_eq!((log.dropped(), log.received()), (11, 11));
+    // The device still obeys what it no longer logs.
+    assert_eq!(
+        emu.with_model(|m| m.state.mode[0]),
+        DriveMode::Speed {
+            target: 9,
+            accel: 0
+        }
+    );
 }

@@ -2,9 +2,11 @@
 
 use rover_hal::Error;
 use rover_hal::emulator::sabertooth::{SabertoothModel, SabertoothState};
-use rover_hal::emulator::{DeviceModel, Emulator, ManualClock, ModelContext};
+use rover_hal::emulator::{
+    DEFAULT_LOG_LIMIT, DeviceModel, Emulator, LogLimit, ManualClock, ModelContext,
+};
 use rover_hal::motor::MotorController;
-use rover_hal::motor::sabertooth::{Baud, Command, Sabertooth, SabertoothConfig};
+use rover_hal::motor::sabertooth::{Baud, Command, Sabertooth, SabertoothConfig, duty_command};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -41,7 +43,7 @@ fn connect_autobauds_and_arms_the_serial_timeout() {
     assert!(wait_for(&emu, |s| s.serial_timeout.is_some()));
     let s = emu.with_model(|m| m.state.clone());
     assert!(s.autobauded);
-    assert_eq!(s.commands, vec![Command::SerialTimeout(10)]);
+    assert_eq!(s.commands.to_vec(), [Command::SerialTimeout(10)]);
     assert_eq!(s.serial_timeout, Some(Duration::from_secs(1)));
     assert_eq!(st.link().device(), "Sabertooth 130");
 }
@@ -154,4 +156,40 @@ fn bad_checksum_foreign_address_and_resync() {
     feed(&mut m, &[0x80, 0x04]);
     feed(&mut m, &Command::M2Backward(9).encode(128).unwrap());
     assert_eq!(m.state.motor, [0, -9]);
+}
+
+#[test]
+fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() {
+    let clock = Arc::new(ManualClock::new());
+    let model = SabertoothModel::new(130).with_log_limit(LogLimit::Latest(8));
+    assert_eq!(
+        SabertoothModel::new(130).state.commands.limit(),
+        LogLimit::Latest(DEFAULT_LOG_LIMIT)
+    );
+    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
+    let cfg = SabertoothConfig {
+        address: 130,
+        ..SabertoothConfig::default()
+    };
+    let mut st = Sabertooth::open(emu.port_name(), 9600, cfg).unwrap();
+    // Connecting sent the serial timeout; each duty is one packet per motor.
+    let duty = |i: u16| f32::from(i) / 100.0;
+    for i in 0..100 {
+        st.set_duty(duty(i), -duty(i)).unwrap();
+    }
+    // The device never answers: wait until every packet has been taken in.
+    assert!(wait_for(&emu, |s| s.commands.received() == 201));
+    let s = emu.with_model(|m| m.state.clone());
+    assert_eq!(s.commands.len(), 8);
+    assert_eq!(s.commands.dropped(), 201 - 8);
+    // The newest: the last four duties (motor 1 and motor 2 each), in order.
+    let expected: Vec<Command> = (96..100)
+        .flat_map(|i| {
+            [
+                duty_command(1, duty(i)).unwrap(),
+                duty_command(2, -duty(i)).unwrap(),
+            ]
+        })
+        .collect();
+    assert_eq!(s.commands.to_vec(), expected);
 }

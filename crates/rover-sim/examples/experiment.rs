@@ -6,7 +6,7 @@
 //! ```text
 //! cargo run --release -p rover-sim --example experiment [-- --trials N --duration S --csv
 //!     --totals --threads N --courses LIST --lights LIST --gaits LIST --thesis --confirm S
-//!     --unmatched N --min-area N --require-landmarks yes|no --denoise]
+//!     --unmatched N --min-area N --min-contrast C --require-landmarks yes|no --denoise]
 //! ```
 //!
 //! `--courses` takes built-in course names and `plain-tile` / `plain-solid` (25 m of floor with
@@ -78,6 +78,9 @@ fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
             }
             "--unmatched" => detector.max_unmatched_landmarks = value()?.parse().map_err(bad)?,
             "--min-area" => detector.min_landmark_area = value()?.parse().map_err(bad)?,
+            "--min-contrast" => {
+                detector.min_landmark_contrast = value()?.parse().map_err(|e| format!("{e}"))?
+            }
             "--require-landmarks" => {
                 detector.require_landmarks = match value()?.as_str() {
                     "yes" => true,
@@ -148,6 +151,9 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // A busy machine may keep an emulator thread from the CPU for a while: simulated time
+    // waits for its reply, so a longer deadline changes no result but keeps the trials going.
+    config.base.reply_deadline = std::time::Duration::from_secs(2);
     let output = match parse_args(&mut config) {
         Ok(o) => o,
         Err(e) => {
@@ -155,7 +161,8 @@ fn main() -> ExitCode {
             eprintln!(
                 "usage: experiment [--trials N] [--duration S] [--threads N] [--csv] [--totals] \
                  [--courses LIST] [--lights LIST] [--gaits LIST] [--thesis] [--confirm S] \
-                 [--unmatched N] [--min-area N] [--require-landmarks yes|no]"
+                 [--unmatched N] [--min-area N] [--min-contrast C] \
+                 [--require-landmarks yes|no] [--denoise]"
             );
             return ExitCode::FAILURE;
         }

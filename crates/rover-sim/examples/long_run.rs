@@ -4,7 +4,8 @@
 //!
 //! ```text
 //! cargo run --release -p rover-sim --example long_run [-- --frames N --warmup N --every N
-//!     --stream FILE.jsonl --seed N --frame-loss F --keep FRAMES,CHANGES --max-growth PERCENT]
+//!     --stream FILE.jsonl --seed N --frame-loss F --keep FRAMES,CHANGES --max-growth PERCENT
+//!     --restart-after S --restart-every FRAMES --respawn]
 //! ```
 //!
 //! The course repeats solid ground, a dune, tiled floor and an obstacle, so that the rover
@@ -12,8 +13,11 @@
 //! again and again. When a lap ends before the frames are done (the rover reached the end of the
 //! course, or the controller gave up), or, with `--restart-after S`, when the rover has neither
 //! moved nor deployed its legs for S simulated seconds (a stall the detector missed or never
-//! confirmed), the next lap starts the course again with the next seed; each lap's records go to
-//! the same stream, each lap ending with its `end` line.
+//! confirmed), or, with `--restart-every FRAMES`, after that many frames of the lap, the next
+//! lap starts the course again with the next seed; each lap's records go to
+//! the same stream, each lap ending with its `end` line. A new lap restarts the drivers on the
+//! same emulators, threads and pseudo-terminals (`ClosedLoop::restart`); with `--respawn`, it
+//! builds a new loop with new emulators instead (the old one is finished and gone first).
 //!
 //! The checks, from the streamed file alone: in each lap every frame index from 0 to the lap's
 //! frame count is there exactly once, as a judged frame with its verdict or as a dropped frame;
@@ -44,6 +48,8 @@ struct Options {
     keep: (usize, usize),
     max_growth: f64,
     restart_after: Option<f64>,
+    restart_every: Option<u64>,
+    respawn: bool,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -57,6 +63,8 @@ fn parse_args() -> Result<Options, String> {
         keep: (1_000, 100),
         max_growth: 5.0,
         restart_after: None,
+        restart_every: None,
+        respawn: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -80,6 +88,10 @@ fn parse_args() -> Result<Options, String> {
                         .map_err(|e| format!("--restart-after: {e}"))?,
                 )
             }
+            "--respawn" => o.respawn = true,
+            "--restart-every" => {
+                o.restart_every = Some(num("--restart-every", value("--restart-every")?)?.max(1))
+            }
             "--max-growth" => {
                 o.max_growth = value("--max-growth")?
                     .parse()
@@ -98,7 +110,8 @@ fn parse_args() -> Result<Options, String> {
             "-h" | "--help" => {
                 return Err("usage: long_run [--frames N] [--warmup N] [--every N] \
                             [--stream FILE.jsonl] [--seed N] [--frame-loss F] \
-                            [--keep FRAMES,CHANGES] [--max-growth PERCENT] [--restart-after S]"
+                            [--keep FRAMES,CHANGES] [--max-growth PERCENT] [--restart-after S] \
+                            [--restart-every FRAMES] [--respawn]"
                     .into());
             }
             other => return Err(format!("unknown argument `{other}` (try --help)")),
@@ -110,11 +123,13 @@ fn parse_args() -> Result<Options, String> {
     Ok(o)
 }
 
-/// Solid ground, a dune, tiled floor, an obstacle, again and again (a course of 40 rounds is
-/// longer than the rover gets in 100,000 frames), then solid ground.
+/// Solid ground, a dune, tiled floor, an obstacle, again and again, then solid ground: 60 rounds
+/// (147 m), longer than the rover gets in 100,000 frames (about 107 m), so that one lap fills
+/// the run: the memory check of `make test` covers one lap (restarts settle 2-3 % higher: see
+/// docs/reliability.md, "Restarts").
 fn course() -> Result<Course, String> {
     let mut zones = Vec::new();
-    for _ in 0..40 {
+    for _ in 0..60 {
         zones.push((ZoneKind::Solid, 1.0));
         zones.push((ZoneKind::Dune { height: 0.08 }, 0.12));
         zones.push((ZoneKind::Tile, 1.2));
@@ -135,6 +150,17 @@ fn rss_kb() -> Option<(u64, u64)> {
             .and_then(|v| v.parse().ok())
     };
     Some((field("VmRSS:")?, field("VmHWM:")?))
+}
+
+/// Anonymous resident memory (kB: the heap, the threads' arenas and stacks; the code and other
+/// file-backed pages left out), from /proc/self/status.
+fn anon_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("RssAnon:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
 }
 
 /// A writer shared by the laps' sinks (each lap's loop owns its sink).
@@ -376,23 +402,31 @@ fn run(o: &Options) -> Result<bool, String> {
     let mut next_sample = o.warmup;
     let mut max_retained = (0usize, 0usize, 0usize, 0usize);
     let mut end_rss = None;
-    while done < o.frames {
+    let mut anon = (None, None);
+    // Lap `lap` of the course: the next seed, as long as the frames left to run.
+    let lap_config = |lap: usize, done: u64| {
         let mut c = base.clone();
-        c.seed = o.seed + laps.len() as u64;
+        c.seed = o.seed + lap as u64;
         let remaining = o.frames - done;
         // Frames come at 0, 1/fps, ...: `remaining` frames fill (remaining - 1) / fps seconds.
         c.duration_s = ((remaining.max(2) - 1) as f64 / c.fps).max(1.0 / c.fps);
-        let mut cl =
-            ClosedLoop::with_sink(c, JsonLinesSink::new(out.clone())).map_err(|e| e.to_string())?;
+        c
+    };
+    let new_loop = |c: SimConfig| {
+        ClosedLoop::with_sink(c, JsonLinesSink::new(out.clone())).map_err(|e| e.to_string())
+    };
+    let mut next = Some(new_loop(lap_config(0, 0))?);
+    while let Some(mut cl) = next.take() {
         // Progress: the rover moved, or the controller deployed the legs again.
         let mut progress = (cl.truth().x, cl.counters().deployments, cl.now());
-        let mut restarted = false;
+        let mut restarted = None;
         loop {
             let total = done + cl.counters().frames;
             if total >= next_sample {
                 if let Some((rss, _)) = rss_kb() {
                     if warm.is_none() {
                         warm = Some((total, rss));
+                        anon.0 = anon_kb();
                     }
                     samples.push((total, rss));
                 }
@@ -408,6 +442,7 @@ fn run(o: &Options) -> Result<bool, String> {
             if total >= o.frames {
                 // The end: measured with the loop, its emulators and threads still alive.
                 end_rss = rss_kb();
+                anon.1 = anon_kb();
                 break;
             }
             if cl.step_frame().map_err(|e| e.to_string())?.is_none() {
@@ -416,12 +451,33 @@ fn run(o: &Options) -> Result<bool, String> {
             let (x, deployments) = (cl.truth().x, cl.counters().deployments);
             if x > progress.0 + 0.01 || deployments > progress.1 {
                 progress = (x, deployments, cl.now());
-            } else if o.restart_after.is_some_and(|s| cl.now() - progress.2 > s) {
-                restarted = true;
+            } else if let Some(s) = o.restart_after.filter(|s| cl.now() - progress.2 > *s) {
+                restarted = Some(format!("restarted: no progress for {s} s"));
+                break;
+            }
+            if let Some(n) = o
+                .restart_every
+                .filter(|n| cl.counters().frames >= *n && done + cl.counters().frames < o.frames)
+            {
+                restarted = Some(format!("restarted after {n} frames"));
                 break;
             }
         }
-        let run = cl.finish().map_err(|e| e.to_string())?;
+        let lap_done = done + cl.counters().frames;
+        let run = if lap_done >= o.frames {
+            cl.finish()
+        } else if o.respawn {
+            let run = cl.finish();
+            next = Some(new_loop(lap_config(laps.len() + 1, lap_done))?);
+            run
+        } else {
+            cl.restart(lap_config(laps.len() + 1, lap_done))
+                .map(|(run, cl)| {
+                    next = Some(cl);
+                    run
+                })
+        }
+        .map_err(|e| e.to_string())?;
         done += run.counters.frames;
         deployments += run.metrics.deployments;
         ends.push(format!(
@@ -433,14 +489,7 @@ fn run(o: &Options) -> Result<bool, String> {
             run.metrics.end_x,
             run.metrics.deployments,
             run.metrics.missed_stuck,
-            if restarted {
-                format!(
-                    "restarted: no progress for {} s",
-                    o.restart_after.unwrap_or_default()
-                )
-            } else {
-                run.end.to_string()
-            },
+            restarted.unwrap_or_else(|| run.end.to_string()),
             std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count()),
             rss_kb().map_or(0, |r| r.0)
         ));
@@ -476,6 +525,12 @@ fn run(o: &Options) -> Result<bool, String> {
                     .map(|(a, _)| format!(" ({a} kB once the loop and its emulators are gone)"))
                     .unwrap_or_default()
             );
+            if let (Some(w), Some(e)) = anon {
+                println!(
+                    "anonymous resident memory after warm-up {w} kB, at the end {e} kB: {:+.2} %",
+                    (e as f64 - w as f64) / w.max(1) as f64 * 100.0
+                );
+            }
             Some(g)
         }
         _ => {

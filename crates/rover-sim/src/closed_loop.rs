@@ -64,7 +64,7 @@ use rover_hal::servo::{ServoController, ServoTarget};
 use rover_hal::transport::RequestPolicy;
 use rover_hal::watchdog::Watchdog;
 use serialport::TTYPort;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 use terrain_core::motion::VerdictKind;
 use terrain_core::pipeline::{Pipeline, PipelineParams};
@@ -344,6 +344,9 @@ pub struct ClosedLoop {
     motors: EmulatedMotors,
     servos: EmulatedServos,
     clock: Arc<ManualClock>,
+    /// The shared clock's time when this run started: it is set to this plus the twin's time
+    /// (after [`ClosedLoop::restart`], device time goes on from the previous run's end).
+    clock_base: Duration,
     twin: Twin,
     pipeline: Pipeline,
     controller: ReconfigController,
@@ -388,16 +391,55 @@ impl ClosedLoop {
     /// driving at time 0 and the first frame is judged. Refused with the reason if the
     /// configuration is invalid or a device cannot be opened.
     pub fn new(config: SimConfig) -> Result<Self> {
-        Self::build(config, None)
+        Self::build(config, None, None)
     }
 
     /// As [`ClosedLoop::new`], streaming every record to `sink` from the first frame on (see
     /// [`crate::stream`]).
     pub fn with_sink(config: SimConfig, sink: impl TimelineSink + 'static) -> Result<Self> {
-        Self::build(config, Some(Box::new(sink)))
+        Self::build(config, Some(Box::new(sink)), None)
     }
 
-    fn build(config: SimConfig, sink: Option<Box<dyn TimelineSink>>) -> Result<Self> {
+    /// Ends this run as [`ClosedLoop::finish`] does and starts `config` on the same emulated
+    /// devices, as a rover stack restarts its drivers: the drivers are closed (the RoboClaw's
+    /// stops the motors), the emulators powered up again on their own threads and
+    /// pseudo-terminals ([`EmulatedMotors::power_cycle`], [`EmulatedServos::power_cycle`]: no
+    /// thread or terminal is made unless one was disconnected), the drivers opened again, and
+    /// the twin, pipeline and controller built for `config`; the records go on to the same
+    /// sink. The next run is the one [`ClosedLoop::new`] makes of `config`, its device time
+    /// going on from this run's end. Refused before this run ends if `config` is invalid.
+    pub fn restart(mut self, config: SimConfig) -> Result<(SimRun, ClosedLoop)> {
+        config.validate()?;
+        let run = self.end_run()?;
+        let (devices, sink) = {
+            let this = self;
+            let ClosedLoop {
+                motor_driver,
+                servo_driver,
+                motors,
+                servos,
+                clock,
+                sink,
+                ..
+            } = this;
+            // The drivers go first, while the emulators answer (the RoboClaw's stop on drop).
+            drop(motor_driver);
+            drop(servo_driver);
+            ((motors, servos, clock), sink)
+            // The rest of this run (twin, pipeline, buffers) is freed here, before the next
+            // run allocates its own: built beside it, the next run's buffers would land beside
+            // the old ones and each restart would leave the allocator's heap larger.
+        };
+        let sink = sink.map(|s| s.into_inner().unwrap_or_else(PoisonError::into_inner));
+        let next = Self::build(config, sink, Some(devices))?;
+        Ok((run, next))
+    }
+
+    fn build(
+        config: SimConfig,
+        sink: Option<Box<dyn TimelineSink>>,
+        devices: Option<(EmulatedMotors, EmulatedServos, Arc<ManualClock>)>,
+    ) -> Result<Self> {
         let wall_start = Instant::now();
         config.validate()?;
         let gait = config.gait.load()?;
@@ -431,10 +473,21 @@ impl ClosedLoop {
             1.0 / config.fps,
         )?;
 
-        let clock = Arc::new(ManualClock::new());
+        let (motors, servos, clock) = match devices {
+            Some((mut motors, mut servos, clock)) => {
+                motors.power_cycle(&config.rover)?;
+                servos.power_cycle()?;
+                (motors, servos, clock)
+            }
+            None => {
+                let clock = Arc::new(ManualClock::new());
+                let shared: SharedClock = clock.clone();
+                let motors = EmulatedMotors::spawn(shared.clone(), &config.rover)?;
+                (motors, EmulatedServos::spawn(shared)?, clock)
+            }
+        };
+        let clock_base = clock.now();
         let shared: SharedClock = clock.clone();
-        let motors = EmulatedMotors::spawn(shared.clone(), &config.rover)?;
-        let servos = EmulatedServos::spawn(shared.clone())?;
         let roboclaw_config = RoboClawConfig {
             policy: RequestPolicy {
                 deadline: config.reply_deadline,
@@ -491,6 +544,7 @@ impl ClosedLoop {
             motors,
             servos,
             clock,
+            clock_base,
             twin,
             pipeline,
             controller,
@@ -531,7 +585,8 @@ impl ClosedLoop {
         loop {
             let report = self.twin.step(&mut self.motors, &mut self.servos)?;
             let now = self.twin.now();
-            self.clock.set(self.twin.clock().elapsed());
+            self.clock
+                .set(self.clock_base + self.twin.clock().elapsed());
             self.motors
                 .write_encoders(&report.truth, self.twin.clock().dt())?;
             self.truth = report.truth;
@@ -594,6 +649,10 @@ impl ClosedLoop {
     /// Ends the run now (if it has not ended) and returns the results; the wheel odometry is
     /// read from the encoders through the driver.
     pub fn finish(mut self) -> Result<SimRun> {
+        self.end_run()
+    }
+
+    fn end_run(&mut self) -> Result<SimRun> {
         if self.end.is_none() {
             self.end = Some(EndReason::TimeLimit);
             self.push_event(self.twin.now(), EventKind::Ended(EndReason::TimeLimit))?;

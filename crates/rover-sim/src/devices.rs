@@ -41,7 +41,7 @@ use crate::physics::{GroundTruth, MotorCommand, MotorState, RoverParams};
 use crate::sim::{MotorSource, ServoSource};
 use rover_hal::emulator::roboclaw::RoboClawModel;
 use rover_hal::emulator::ssc32::{Ssc32Emulator, Ssc32Model};
-use rover_hal::emulator::{Emulator, SharedClock};
+use rover_hal::emulator::{Emulator, LogLimit, SharedClock};
 use rover_hal::servo::ssc32::CHANNELS;
 use std::time::Duration;
 
@@ -49,8 +49,9 @@ use std::time::Duration;
 pub const ROBOCLAW_ADDRESS: u8 = 0x80;
 
 /// Commands of the RoboClaw emulator's log ([`RoboClawState::commands`]) the twin keeps: the
-/// latest this many to twice this many. The emulator logs every valid command it receives; on
-/// a long run the log would grow without end (a drive refresh every half second).
+/// latest this many (the emulator's own bound, [`LogLimit::Latest`]; the log counts the
+/// commands it dropped), so that a long run's memory does not grow with its commands (a drive
+/// refresh every half second).
 ///
 /// [`RoboClawState::commands`]: rover_hal::emulator::roboclaw::RoboClawState::commands
 pub const MOTOR_COMMAND_LOG: usize = 1024;
@@ -75,18 +76,47 @@ impl EmulatedMotors {
     /// Starts a RoboClaw emulator at [`ROBOCLAW_ADDRESS`] on a new pseudo-terminal, its device
     /// time from `clock`. Its speed at full duty is set to the rover's top wheel speed in counts
     /// (`max_wheel_speed * counts_per_metre`), so that duty and speed commands mean the same to
-    /// the emulator and to the physics. Refused if `params` are out of range or the
-    /// pseudo-terminal cannot be opened.
+    /// the emulator and to the physics; its command log keeps the latest [`MOTOR_COMMAND_LOG`]
+    /// commands. Refused if `params` are out of range or the pseudo-terminal cannot be opened.
     pub fn spawn(clock: SharedClock, params: &RoverParams) -> Result<Self> {
         params.validate()?;
-        let mut model = RoboClawModel::new(ROBOCLAW_ADDRESS);
-        model.state.max_speed = params.max_wheel_speed * params.counts_per_metre;
-        let emu = Emulator::spawn_with_clock(model, clock).map_err(Error::device)?;
+        let emu = Emulator::spawn_with_clock(Self::model(params), clock).map_err(Error::device)?;
         Ok(EmulatedMotors {
             emu,
             counts_per_metre: params.counts_per_metre,
             encoder: [0.0; 2],
         })
+    }
+
+    /// The RoboClaw as powered up for `params` (validated).
+    fn model(params: &RoverParams) -> RoboClawModel {
+        let mut model = RoboClawModel::new(ROBOCLAW_ADDRESS)
+            .with_log_limit(LogLimit::Latest(MOTOR_COMMAND_LOG));
+        model.state.max_speed = params.max_wheel_speed * params.counts_per_metre;
+        model
+    }
+
+    /// Powers the device up again for `params`, on the same emulator thread and
+    /// pseudo-terminal (its path stays; close the driver first and open it again after): the
+    /// model is as [`EmulatedMotors::spawn`] makes it (stopped, encoders and command log
+    /// empty), pending faults are cleared and the encoders the twin wrote are zeroed; the
+    /// emulator's statistics go on counting. An emulator that has been disconnected is spawned
+    /// again on a new pseudo-terminal. Refused if `params` are out of range or the
+    /// pseudo-terminal cannot be opened.
+    pub fn power_cycle(&mut self, params: &RoverParams) -> Result<()> {
+        params.validate()?;
+        if self.emu.is_connected() {
+            self.emu.clear_faults();
+            let model = Self::model(params);
+            self.emu.with_model(|m| *m = model);
+        } else {
+            let clock = self.emu.clock().clone();
+            self.emu =
+                Emulator::spawn_with_clock(Self::model(params), clock).map_err(Error::device)?;
+        }
+        self.counts_per_metre = params.counts_per_metre;
+        self.encoder = [0.0; 2];
+        Ok(())
     }
 
     /// The pseudo-terminal path a driver opens.
@@ -110,22 +140,15 @@ impl EmulatedMotors {
     }
 
     /// Writes the wheels' rotation over a step of `dt` seconds (from
-    /// [`GroundTruth::wheel_speed`]) into the emulator's encoders, and trims the emulator's
-    /// command log to its latest [`MOTOR_COMMAND_LOG`] commands once it holds twice as many.
-    /// Refused if `dt` is not finite and positive.
+    /// [`GroundTruth::wheel_speed`]) into the emulator's encoders. Refused if `dt` is not
+    /// finite and positive.
     pub fn write_encoders(&mut self, truth: &GroundTruth, dt: f64) -> Result<()> {
         crate::error::positive("dt", dt)?;
         for (e, v) in self.encoder.iter_mut().zip(truth.wheel_speed) {
             *e += v * dt * self.counts_per_metre;
         }
         let counts = self.encoder;
-        self.emu.with_model(|m| {
-            m.state.encoder = counts;
-            let log = &mut m.state.commands;
-            if log.len() > 2 * MOTOR_COMMAND_LOG {
-                log.drain(..log.len() - MOTOR_COMMAND_LOG);
-            }
-        });
+        self.emu.with_model(|m| m.state.encoder = counts);
         Ok(())
     }
 }
@@ -180,6 +203,24 @@ impl EmulatedServos {
     /// The emulator handle (device state, fault injection, statistics).
     pub fn emulator(&self) -> &Ssc32Emulator {
         &self.emu
+    }
+
+    /// Powers the board up again (every output off), on the same emulator thread and
+    /// pseudo-terminal (its path stays; close the driver first and open it again after);
+    /// pending faults are cleared, the emulator's statistics go on counting. An emulator that
+    /// has been disconnected is spawned again on a new pseudo-terminal. Refused if the
+    /// pseudo-terminal cannot be opened.
+    pub fn power_cycle(&mut self) -> Result<()> {
+        if self.emu.is_connected() {
+            self.emu.clear_faults();
+            self.emu.with_model(|m| *m = Ssc32Model::new());
+        } else {
+            self.emu = Emulator::spawn_with_clock(Ssc32Model::new(), self.clock.clone())
+                .map_err(Error::device)?;
+        }
+        self.pulses = [0; CHANNELS as usize];
+        self.read_at = None;
+        Ok(())
     }
 
     /// Every channel's pulse now, us (0: output off). Read from the emulator once per clock

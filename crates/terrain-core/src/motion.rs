@@ -10,7 +10,8 @@
 //! 2. **Horizon**: the horizon row moved by at most [`DetectorParams::horizon_tolerance_rows`].
 //!    Skipped when neither frame has a horizon in view; a horizon that appears or disappears is
 //!    a change.
-//! 3. **Landmarks**: the landmark regions of the two frames, matched one to one (greedy nearest
+//! 3. **Landmarks**: the landmark regions of the two frames (faint ones left out:
+//!    [`DetectorParams::min_landmark_contrast`]), matched one to one (greedy nearest
 //!    centroid among pairs of similar area), moved by at most
 //!    [`DetectorParams::landmark_tolerance_px`], and the two sets agree (a landmark without a
 //!    partner is a change). Skipped when neither frame has a landmark.
@@ -100,6 +101,18 @@ pub struct DetectorParams {
     pub min_landmark_area: u64,
     /// How many of the largest landmark regions a summary keeps, `1..=64`. Default 16.
     pub max_landmarks: usize,
+    /// Landmark regions fainter than this are ignored: a region counts only if its mean grey is
+    /// at most `(1 - min_landmark_contrast) * A_g`, in `[0, 1]`. Default 0.25 (the landmark
+    /// threshold `mu2 = 0.8` admits regions from a contrast of 0.2). A region just past the
+    /// threshold exists only where the sensor noise pushes its pixels under it: from frame to
+    /// frame it flickers, splits and merges, and reads as movement of a rover that stands still.
+    /// On the twin, a rover stalled in a dune (`A_g` 191) sees the tile floor ahead, whose
+    /// grout is 153 grey levels against a threshold of 153.06: its grout lines broke into up to
+    /// 7 faint pieces per frame that found no partner or the wrong one, and the stall was never
+    /// seen (the long run's missed stall). Rocks (contrast 0.65) and the obstacle (0.4 to 0.5)
+    /// are far from the limit. Not applied without a ground window (`count` 0). 0 keeps every
+    /// region (the thesis).
+    pub min_landmark_contrast: f64,
     /// How many landmarks without a partner (in either frame) criterion 3 tolerates, provided
     /// at least one pair matched. Default 2: a landmark appearing at the edge of the view or a
     /// small region flickering in and out no longer reads as movement of a stuck rover (on the
@@ -134,6 +147,7 @@ impl Default for DetectorParams {
             min_area_ratio: 0.5,
             min_landmark_area: 10,
             max_landmarks: 16,
+            min_landmark_contrast: 0.25,
             max_unmatched_landmarks: 2,
             require_landmarks: false,
             history_len: 64,
@@ -144,11 +158,13 @@ impl Default for DetectorParams {
 impl DetectorParams {
     /// The detector as the thesis describes it, with no allowance for flicker: every kept
     /// landmark must find its partner (`max_unmatched_landmarks = 0`), a horizon alone is
-    /// enough evidence for `Stuck` (`require_landmarks = false`), and landmarks count from
-    /// 10 pixels (the Java counts regions of 8). The other fields are the defaults.
+    /// enough evidence for `Stuck` (`require_landmarks = false`), every landmark region counts
+    /// however faint (`min_landmark_contrast = 0`), and landmarks count from 10 pixels (the
+    /// Java counts regions of 8). The other fields are the defaults.
     pub fn thesis() -> Self {
         DetectorParams {
             min_landmark_area: 10,
+            min_landmark_contrast: 0.0,
             max_unmatched_landmarks: 0,
             require_landmarks: false,
             ..DetectorParams::default()
@@ -189,12 +205,13 @@ impl DetectorParams {
                 "must be finite and > 0 pixels",
             ));
         }
-        if !(0.0..=1.0).contains(&self.min_area_ratio) {
-            return Err(Error::param(
-                "min_area_ratio",
-                self.min_area_ratio,
-                "must be in [0, 1]",
-            ));
+        for (name, value) in [
+            ("min_area_ratio", self.min_area_ratio),
+            ("min_landmark_contrast", self.min_landmark_contrast),
+        ] {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(Error::param(name, value, "must be in [0, 1]"));
+            }
         }
         if !(1..=MAX_LANDMARKS_LIMIT).contains(&self.max_landmarks) {
             return Err(Error::param(
@@ -311,6 +328,9 @@ pub struct Evidence {
     pub landmarks_current: usize,
     /// Landmarks kept from the reference frame.
     pub landmarks_reference: usize,
+    /// Landmark regions of the current frame (of at least `min_landmark_area` pixels) ignored
+    /// as too faint ([`DetectorParams::min_landmark_contrast`]).
+    pub landmarks_faint: usize,
     /// Landmark pairs matched between the two frames.
     pub landmarks_matched: usize,
     /// Median centroid motion of the matched landmarks, pixels.
@@ -399,6 +419,8 @@ pub struct ImmobilityDetector {
     stored: usize,
     /// The current frame's summary while it is judged.
     current: Summary,
+    /// Regions of the current frame ignored as faint.
+    current_faint: usize,
     current_landmarks: Vec<LandmarkSummary>,
     /// Candidate pairs `(distance, current index, reference index)`.
     pairs: Vec<(f64, u8, u8)>,
@@ -423,6 +445,7 @@ impl ImmobilityDetector {
             head: 0,
             stored: 0,
             current: Summary::default(),
+            current_faint: 0,
             current_landmarks: vec![LandmarkSummary::default(); m],
             pairs: Vec::with_capacity(m * m),
             motions_px: Vec::with_capacity(m),
@@ -495,6 +518,7 @@ impl ImmobilityDetector {
                 timestamp: t,
                 evidence: Evidence {
                     landmarks_current: self.current.landmarks,
+                    landmarks_faint: self.current_faint,
                     ..Evidence::default()
                 },
                 unknown_reason: Some(UnknownReason::NoReference),
@@ -513,13 +537,25 @@ impl ImmobilityDetector {
     }
 
     /// Fills `current` / `current_landmarks` with the frame's summary: the largest
-    /// `max_landmarks` regions of at least `min_landmark_area` pixels, by area descending (ties:
-    /// the earlier region first).
+    /// `max_landmarks` regions of at least `min_landmark_area` pixels and of at least
+    /// `min_landmark_contrast`, by area descending (ties: the earlier region first).
     fn summarize(&mut self, features: &FrameFeatures<'_>) {
         let mut n = 0usize;
+        let mut faint = 0usize;
         let cap = self.current_landmarks.len();
+        let sig = features.signature;
+        // Regions brighter than this are faint; no limit without a ground window.
+        let faint_above = if sig.count > 0 && self.params.min_landmark_contrast > 0.0 {
+            (1.0 - self.params.min_landmark_contrast) * sig.mean
+        } else {
+            f64::INFINITY
+        };
         for region in features.landmarks {
             if region.area < self.params.min_landmark_area {
+                continue;
+            }
+            if region.mean > faint_above {
+                faint += 1;
                 continue;
             }
             // Position after every kept landmark at least as large (stable for ties).
@@ -543,6 +579,7 @@ impl ImmobilityDetector {
             horizon: features.horizon,
             landmarks: n,
         };
+        self.current_faint = faint;
     }
 
     /// The ring slot of the newest summary at least `tau` older than `t`.
@@ -579,6 +616,7 @@ impl ImmobilityDetector {
             reference_age: Some(current.timestamp - reference.timestamp),
             landmarks_current: current.landmarks,
             landmarks_reference: reference.landmarks,
+            landmarks_faint: self.current_faint,
             ..Evidence::default()
         };
 

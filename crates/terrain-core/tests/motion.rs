@@ -289,6 +289,7 @@ fn the_defaults_forgive_two_unmatched_landmarks_and_the_thesis_none() {
     assert_eq!(
         DetectorParams {
             max_unmatched_landmarks: 2,
+            min_landmark_contrast: 0.25,
             ..thesis
         },
         DetectorParams::default()
@@ -314,6 +315,130 @@ fn the_defaults_forgive_two_unmatched_landmarks_and_the_thesis_none() {
         assert_eq!(last.evidence.landmarks_matched, 3);
         assert_eq!(last.evidence.landmarks_current, 3 + new_rocks);
     }
+}
+
+/// A region of `area` pixels at `(x, y)` whose mean grey is `mean` (a rock is 40 on a ground
+/// of 120; the landmark threshold `mu2 * A_g` is 96 there).
+fn region(x: f64, y: f64, area: u64, mean: f64) -> Region {
+    Region {
+        mean,
+        ..rock(x, y, area)
+    }
+}
+
+/// Faint regions just past the landmark threshold, as sensor noise makes them of a line at the
+/// threshold (the tile floor's grout seen from a dune): a different set in every frame, pieces
+/// of the line at other places and of other sizes.
+fn flicker(i: usize) -> Vec<Region> {
+    (0..5)
+        .filter(|k| !(i * 7 + k * 3).is_multiple_of(4))
+        .map(|k| {
+            let y = 60.0 + 15.0 * k as f64 + ((i * 5 + k) % 7) as f64;
+            region(
+                100.0 + ((i + k) % 3) as f64,
+                y,
+                10 + ((i * 3 + k) % 20) as u64,
+                95.0,
+            )
+        })
+        .collect()
+}
+
+/// The long run's missed stall in a dune (docs/reliability.md): a stuck rover whose view holds
+/// a few rocks and faint regions that flicker from frame to frame. With the faint regions
+/// counted, they find no partner or the wrong one and the scene reads Moving however long the
+/// rover stands; left out by `min_landmark_contrast`, the rocks alone say Stuck.
+#[test]
+fn faint_flickering_regions_do_not_hide_a_stall() {
+    let n = tau_frames() + 40;
+    let scene = |i: usize| {
+        let mut l = rocks();
+        l.extend(flicker(i));
+        (120.0, Some(40), l)
+    };
+    let counted = DetectorParams {
+        min_landmark_contrast: 0.0,
+        ..DetectorParams::default()
+    };
+    let mut d = ImmobilityDetector::new(counted).unwrap();
+    let verdicts = run(&mut d, n, scene);
+    let judged = &verdicts[tau_frames() + 1..];
+    assert!(judged.iter().all(|v| v.kind == VerdictKind::Moving));
+    assert!(judged.iter().all(|v| v.evidence.landmarks_faint == 0));
+
+    let mut d = detector();
+    let verdicts = run(&mut d, n, scene);
+    for v in &verdicts[tau_frames() + 1..] {
+        assert_eq!(v.kind, VerdictKind::Stuck, "{v:?}");
+        assert_eq!(v.evidence.landmarks_current, 3);
+        assert_eq!(v.evidence.landmarks_matched, 3);
+        assert!(v.evidence.landmarks_faint >= 2, "{v:?}");
+    }
+}
+
+/// The faint limit is `(1 - min_landmark_contrast) * A_g`: a region at it counts, one a grey
+/// level brighter does not; it follows the ground mean of each frame; without a ground window
+/// every region counts.
+#[test]
+fn the_faint_limit_follows_the_ground_mean() {
+    let d = DetectorParams::default();
+    assert_eq!(d.min_landmark_contrast, 0.25);
+    assert_eq!(DetectorParams::thesis().min_landmark_contrast, 0.0);
+    for (ground, mean, count, kept) in [
+        (120.0, 90.0, 5000, 1),  // at the limit: 0.75 * 120
+        (120.0, 91.0, 5000, 0),  // brighter: faint
+        (200.0, 91.0, 5000, 1),  // the same region on brighter ground: a landmark
+        (120.0, 119.0, 0, 1),    // no ground window: no limit
+        (120.0, 119.0, 5000, 0), // with one
+    ] {
+        let mut det = ImmobilityDetector::new(d).unwrap();
+        let landmarks = [region(50.0, 100.0, 40, mean)];
+        let v = det
+            .update(&FrameFeatures {
+                timestamp: 0.0,
+                signature: GroundSignature {
+                    mean: ground,
+                    std: 6.0,
+                    count,
+                },
+                horizon: Some(40),
+                landmarks: &landmarks,
+            })
+            .unwrap();
+        let ev = v.evidence;
+        assert_eq!(
+            (ev.landmarks_current, ev.landmarks_faint),
+            (kept, 1 - kept),
+            "ground {ground}, region {mean}, count {count}"
+        );
+    }
+}
+
+/// Leaving faint regions out hides no motion: rocks that move read Moving whatever flickers
+/// beside them, and a scene of faint regions only is judged by its horizon alone (the
+/// landmark criterion is skipped, as with no landmarks at all).
+#[test]
+fn faint_regions_are_no_evidence_either_way() {
+    let n = tau_frames() + 1;
+    let mut d = detector();
+    let verdicts = run(&mut d, n, |i| {
+        let mut l: Vec<Region> = rocks()
+            .into_iter()
+            .map(|r| rock(r.centroid.0 + 0.5 * i as f64, r.centroid.1, r.area))
+            .collect();
+        l.extend(flicker(i));
+        (120.0, Some(40), l)
+    });
+    let last = verdicts.last().unwrap();
+    assert_eq!(last.kind, VerdictKind::Moving);
+    assert_eq!(last.evidence.first_failed(), Some(Criterion::Landmarks));
+
+    let mut d = detector();
+    let verdicts = run(&mut d, n, |i| (120.0, Some(40), flicker(i)));
+    let last = verdicts.last().unwrap();
+    assert_eq!(last.evidence.check(Criterion::Landmarks), Check::Skipped);
+    assert_eq!(last.evidence.landmarks_current, 0);
+    assert_eq!(last.kind, VerdictKind::Stuck);
 }
 
 #[test]
@@ -528,6 +653,27 @@ fn bad_parameters_are_typed_errors() {
             "min_area_ratio",
             DetectorParams {
                 min_area_ratio: f64::NAN,
+                ..d
+            },
+        ),
+        (
+            "min_landmark_contrast",
+            DetectorParams {
+                min_landmark_contrast: -0.1,
+                ..d
+            },
+        ),
+        (
+            "min_landmark_contrast",
+            DetectorParams {
+                min_landmark_contrast: f64::NAN,
+                ..d
+            },
+        ),
+        (
+            "min_landmark_contrast",
+            DetectorParams {
+                min_landmark_contrast: 1.5,
                 ..d
             },
         ),
@@ -810,21 +956,32 @@ fn any_params() -> impl Strategy<Value = DetectorParams> {
         0.0f64..=1.0,
     )
         .prop_flat_map(|(tau, alpha, h, l, r, a)| {
-            (0u64..50, 1usize..=64, 0usize..4, any::<bool>(), 2usize..16).prop_map(
-                move |(min_area, max_l, unmatched, require, history)| DetectorParams {
-                    tau,
-                    alpha,
-                    horizon_tolerance_rows: h,
-                    landmark_tolerance_px: l,
-                    match_radius_px: r,
-                    min_area_ratio: a,
-                    min_landmark_area: min_area,
-                    max_landmarks: max_l,
-                    max_unmatched_landmarks: unmatched,
-                    require_landmarks: require,
-                    history_len: history,
-                },
+            (
+                0u64..50,
+                1usize..=64,
+                0usize..4,
+                any::<bool>(),
+                2usize..16,
+                0.0f64..=1.0,
             )
+                .prop_map(
+                    move |(min_area, max_l, unmatched, require, history, contrast)| {
+                        DetectorParams {
+                            tau,
+                            alpha,
+                            horizon_tolerance_rows: h,
+                            landmark_tolerance_px: l,
+                            match_radius_px: r,
+                            min_area_ratio: a,
+                            min_landmark_area: min_area,
+                            max_landmarks: max_l,
+                            min_landmark_contrast: contrast,
+                            max_unmatched_landmarks: unmatched,
+                            require_landmarks: require,
+                            history_len: history,
+                        }
+                    },
+                )
         })
 }
 

@@ -29,12 +29,12 @@
 //! assert_eq!(m.position_us(0), 1750);
 //! ```
 
-use crate::emulator::{DeviceModel, Emulator, ModelContext};
+use crate::emulator::{CommandLog, DeviceModel, Emulator, LogLimit, ModelContext};
 use crate::servo::maestro::{CHANNELS, DEFAULT_DEVICE, Decoded, MaestroCommand, error_bits};
-use std::collections::VecDeque;
 use std::time::Duration;
 
-/// Number of recent commands kept in [`MaestroModel::history`].
+/// Commands kept in the log ([`MaestroModel::history`]) by default: the latest 256
+/// ([`MaestroModel::with_log_limit`] to change it).
 pub const HISTORY: usize = 256;
 /// Bytes of an unfinished packet kept before the buffer is declared overrun.
 const MAX_PENDING: usize = 256;
@@ -92,7 +92,7 @@ pub struct MaestroModel {
     errors: u16,
     now: Duration,
     pending: Vec<u8>,
-    history: VecDeque<MaestroCommand>,
+    history: CommandLog<MaestroCommand>,
     connected: bool,
 }
 
@@ -115,7 +115,7 @@ impl MaestroModel {
             errors: 0,
             now: Duration::ZERO,
             pending: Vec::new(),
-            history: VecDeque::new(),
+            history: CommandLog::new(LogLimit::Latest(HISTORY)),
             connected: true,
         }
     }
@@ -161,9 +161,23 @@ impl MaestroModel {
         self.errors
     }
 
-    /// The last [`HISTORY`] commands executed, oldest first.
-    pub fn history(&self) -> &VecDeque<MaestroCommand> {
+    /// The latest commands executed, oldest first, within the log's limit
+    /// ([`CommandLog::dropped`] counts the older ones).
+    pub fn history(&self) -> &CommandLog<MaestroCommand> {
         &self.history
+    }
+
+    /// The same model with its command log keeping at most `limit` commands (default
+    /// [`LogLimit::Latest`]`(`[`HISTORY`]`)`).
+    pub fn with_log_limit(mut self, limit: LogLimit) -> Self {
+        self.history.set_limit(limit);
+        self
+    }
+
+    /// Changes the limit of the command log; a smaller one drops the oldest commands at once
+    /// (counted in [`CommandLog::dropped`]).
+    pub fn set_log_limit(&mut self, limit: LogLimit) {
+        self.history.set_limit(limit);
     }
 
     /// Whether the host is still connected.
@@ -259,10 +273,7 @@ impl MaestroModel {
             }
         };
         if ok {
-            if self.history.len() == HISTORY {
-                self.history.pop_front();
-            }
-            self.history.push_back(cmd.clone());
+            self.history.push(cmd.clone());
         } else {
             self.errors |= error_bits::SERIAL_PROTOCOL;
         }

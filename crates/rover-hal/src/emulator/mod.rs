@@ -13,6 +13,11 @@
 //!   sees a broken pipe, as with a pulled USB adapter). Faults are applied in the order injected.
 //! - Dropping the handle ends the thread (every read on the master has a 1 ms timeout, so it
 //!   never stays blocked).
+//! - Every model logs the commands it received in a [`CommandLog`]: bounded (by default the
+//!   latest [`DEFAULT_LOG_LIMIT`] for the motor controllers, [`ssc32::HISTORY`] and
+//!   [`maestro::HISTORY`] for the servo controllers), so that an emulator left running for
+//!   hours keeps its memory; the log counts what it dropped ([`CommandLog::dropped`]).
+//!   [`LogLimit::Unbounded`] keeps every command, for short tests.
 //!
 //! ```
 //! use rover_hal::emulator::{DeviceModel, Emulator, ModelContext};
@@ -58,6 +63,195 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// Commands a motor controller model ([`roboclaw::RoboClawModel`],
+/// [`sabertooth::SabertoothModel`]) keeps in its [`CommandLog`] by default: the latest 1,024
+/// (`LogLimit::default()`).
+pub const DEFAULT_LOG_LIMIT: usize = 1024;
+
+/// How many commands a [`CommandLog`] keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LogLimit {
+    /// The latest this many; older ones are dropped and counted ([`CommandLog::dropped`]).
+    /// `Latest(0)` keeps none and counts every command.
+    Latest(usize),
+    /// Every command: for short tests that check each one (the memory grows with every
+    /// command, without end).
+    Unbounded,
+}
+
+impl Default for LogLimit {
+    /// [`LogLimit::Latest`]`(`[`DEFAULT_LOG_LIMIT`]`)`.
+    fn default() -> Self {
+        LogLimit::Latest(DEFAULT_LOG_LIMIT)
+    }
+}
+
+/// Entries a bounded [`CommandLog`] allocates room for when it is made: its limit, up to this.
+pub const LOG_PREALLOCATED_MAX: usize = 4096;
+
+/// The commands a device model received, oldest first, bounded by a [`LogLimit`]: once full, a
+/// new command drops the oldest, and the log counts the commands it dropped, so that a test
+/// reading it can tell it has been trimmed. A bounded log allocates room for its limit (up to
+/// [`LOG_PREALLOCATED_MAX`] entries) when it is made, in the thread that makes it, so that its
+/// memory does not grow as it fills.
+///
+/// ```
+/// use rover_hal::emulator::{CommandLog, LogLimit};
+///
+/// let mut log = CommandLog::new(LogLimit::Latest(3));
+/// for c in 1..=5 {
+///     log.push(c);
+/// }
+/// assert_eq!(log.to_vec(), [3, 4, 5]); // the newest are kept
+/// assert_eq!((log.dropped(), log.received()), (2, 5));
+///
+/// log.set_limit(LogLimit::Unbounded);
+/// log.push(6);
+/// assert_eq!(log.len(), 4);
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CommandLog<T> {
+    entries: VecDeque<T>,
+    limit: LogLimit,
+    dropped: u64,
+}
+
+impl<T> Default for CommandLog<T> {
+    /// An empty log with the default limit ([`DEFAULT_LOG_LIMIT`]).
+    fn default() -> Self {
+        Self::new(LogLimit::default())
+    }
+}
+
+impl<T> CommandLog<T> {
+    /// An empty log keeping at most `limit` commands.
+    pub fn new(limit: LogLimit) -> Self {
+        CommandLog {
+            entries: VecDeque::with_capacity(Self::room(limit)),
+            limit,
+            dropped: 0,
+        }
+    }
+
+    /// Entries allocated up front for `limit`.
+    fn room(limit: LogLimit) -> usize {
+        match limit {
+            LogLimit::Latest(n) => n.min(LOG_PREALLOCATED_MAX),
+            LogLimit::Unbounded => 0,
+        }
+    }
+
+    /// The limit.
+    pub fn limit(&self) -> LogLimit {
+        self.limit
+    }
+
+    /// Changes the limit; a smaller one drops the oldest commands at once (counted). The room
+    /// allocated is made to fit the new limit as [`CommandLog::new`] would.
+    pub fn set_limit(&mut self, limit: LogLimit) {
+        self.limit = limit;
+        if let LogLimit::Latest(n) = limit
+            && self.entries.len() > n
+        {
+            let excess = self.entries.len() - n;
+            self.entries.drain(..excess);
+            self.dropped = self.dropped.saturating_add(excess as u64);
+        }
+        let room = Self::room(limit);
+        if let LogLimit::Latest(n) = limit {
+            self.entries.shrink_to(room.max(self.entries.len()).min(n));
+        }
+        self.entries
+            .reserve(room.saturating_sub(self.entries.len()));
+    }
+
+    /// Appends `command`, dropping the oldest one if the log is full.
+    pub fn push(&mut self, command: T) {
+        if let LogLimit::Latest(n) = self.limit
+            && self.entries.len() >= n
+        {
+            self.dropped = self.dropped.saturating_add(1);
+            if n == 0 {
+                return;
+            }
+            self.entries.pop_front();
+        }
+        self.entries.push_back(command);
+    }
+
+    /// Commands in the log.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether the log holds no command.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Commands dropped from the log to keep it within its limit (0: the log holds every
+    /// command received).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Commands received: those in the log and those dropped.
+    pub fn received(&self) -> u64 {
+        self.dropped.saturating_add(self.entries.len() as u64)
+    }
+
+    /// The commands in the log, oldest first.
+    pub fn iter(&self) -> std::collections::vec_deque::Iter<'_, T> {
+        self.entries.iter()
+    }
+
+    /// The `i`-th command in the log (0: the oldest kept).
+    pub fn get(&self, i: usize) -> Option<&T> {
+        self.entries.get(i)
+    }
+
+    /// The oldest command kept.
+    pub fn first(&self) -> Option<&T> {
+        self.entries.front()
+    }
+
+    /// The newest command.
+    pub fn last(&self) -> Option<&T> {
+        self.entries.back()
+    }
+
+    /// Whether `command` is in the log.
+    pub fn contains(&self, command: &T) -> bool
+    where
+        T: PartialEq,
+    {
+        self.entries.contains(command)
+    }
+
+    /// The commands in the log, oldest first, copied.
+    pub fn to_vec(&self) -> Vec<T>
+    where
+        T: Clone,
+    {
+        self.entries.iter().cloned().collect()
+    }
+
+    /// Empties the log and resets its dropped count (the limit stays).
+    pub fn clear(&mut self) {
+        self.entries.clear();
+        self.dropped = 0;
+    }
+}
+
+impl<'a, T> IntoIterator for &'a CommandLog<T> {
+    type Item = &'a T;
+    type IntoIter = std::collections::vec_deque::Iter<'a, T>;
+
+    fn into_iter(self) -> Self::IntoIter {
+        self.entries.iter()
+    }
+}
 
 /// Read timeout of the emulator thread on the master side: its reaction time to shutdown,
 /// faults and due replies.

@@ -9,6 +9,9 @@
 //!   foreign address makes the device ignore bytes until the line has been quiet for more than
 //!   [`INTER_BYTE_GAP`], which also discards any partial packet.
 //! - A disconnect stops the motors.
+//! - Valid commands are logged in [`RoboClawState::commands`], the latest
+//!   [`DEFAULT_LOG_LIMIT`](crate::emulator::DEFAULT_LOG_LIMIT) by default
+//!   ([`RoboClawModel::with_log_limit`] to change it).
 //!
 //! ```
 //! use rover_hal::emulator::{Emulator, roboclaw::RoboClawModel};
@@ -21,7 +24,7 @@
 //! # Ok::<(), rover_hal::Error>(())
 //! ```
 
-use crate::emulator::{DeviceModel, ModelContext};
+use crate::emulator::{CommandLog, DeviceModel, LogLimit, ModelContext};
 use crate::motor::roboclaw::{
     ACK, Command, DUTY_FULL, Decoded, Motor, decode_packet, encode_battery_reply,
     encode_encoder_reply, encode_firmware_reply, encode_speed_reply,
@@ -71,8 +74,9 @@ pub struct RoboClawState {
     pub last_valid_packet: Option<Duration>,
     /// How many times the serial timeout stopped the motors.
     pub timeouts_tripped: u32,
-    /// Every valid command received, in order.
-    pub commands: Vec<Command>,
+    /// The valid commands received, oldest first: the latest ones, within the log's limit
+    /// ([`CommandLog::dropped`] counts those no longer kept).
+    pub commands: CommandLog<Command>,
     /// Packets dropped for a wrong CRC.
     pub bad_crc_packets: u32,
     /// Times the device saw an unknown command or foreign address and waited for quiet.
@@ -171,7 +175,8 @@ pub struct RoboClawModel {
 
 impl RoboClawModel {
     /// A stopped RoboClaw at `address` (0x80-0x87), 12.0 V battery, 3000 counts/s at full
-    /// duty, no serial timeout, firmware `"USB Roboclaw 2x15a v4.1.34"`.
+    /// duty, no serial timeout, firmware `"USB Roboclaw 2x15a v4.1.34"`, a command log of the
+    /// default limit ([`LogLimit::default`]).
     pub fn new(address: u8) -> Self {
         RoboClawModel {
             state: RoboClawState {
@@ -186,7 +191,7 @@ impl RoboClawModel {
                 serial_timeout: None,
                 last_valid_packet: None,
                 timeouts_tripped: 0,
-                commands: Vec::new(),
+                commands: CommandLog::default(),
                 bad_crc_packets: 0,
                 unknown_packets: 0,
                 disconnected: false,
@@ -195,6 +200,12 @@ impl RoboClawModel {
             rx: Vec::new(),
             waiting_for_quiet: false,
         }
+    }
+
+    /// The same model with its command log keeping at most `limit` commands.
+    pub fn with_log_limit(mut self, limit: LogLimit) -> Self {
+        self.state.commands.set_limit(limit);
+        self
     }
 
     /// Bytes of a partial packet waiting for the rest.

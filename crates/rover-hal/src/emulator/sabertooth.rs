@@ -6,6 +6,9 @@
 //!   foreign address is ignored.
 //! - The serial timeout (command 14) stops both motors when no valid packet has arrived within
 //!   it, measured on the emulator's clock. A disconnect stops the motors.
+//! - Valid commands are logged in [`SabertoothState::commands`], the latest
+//!   [`DEFAULT_LOG_LIMIT`](crate::emulator::DEFAULT_LOG_LIMIT) by default
+//!   ([`SabertoothModel::with_log_limit`] to change it).
 //!
 //! ```
 //! use rover_hal::emulator::{Emulator, sabertooth::SabertoothModel};
@@ -23,7 +26,7 @@
 //! # Ok::<(), rover_hal::Error>(())
 //! ```
 
-use crate::emulator::{DeviceModel, ModelContext};
+use crate::emulator::{CommandLog, DeviceModel, LogLimit, ModelContext};
 use crate::motor::sabertooth::{AUTOBAUD, Baud, Command, Decoded, decode_packet};
 use std::time::Duration;
 
@@ -44,8 +47,9 @@ pub struct SabertoothState {
     pub last_valid_packet: Option<Duration>,
     /// How many times the serial timeout stopped the motors.
     pub timeouts_tripped: u32,
-    /// Every valid command received, in order.
-    pub commands: Vec<Command>,
+    /// The valid commands received, oldest first: the latest ones, within the log's limit
+    /// ([`CommandLog::dropped`] counts those no longer kept).
+    pub commands: CommandLog<Command>,
     /// Packets ignored (wrong checksum, unknown command, foreign address, before autobaud).
     pub ignored_packets: u32,
     /// Whether the host has been disconnected (motors stopped).
@@ -75,7 +79,8 @@ pub struct SabertoothModel {
 }
 
 impl SabertoothModel {
-    /// A stopped, not yet autobauded Sabertooth at `address`.
+    /// A stopped, not yet autobauded Sabertooth at `address`, with a command log of the default
+    /// limit ([`LogLimit::default`]).
     pub fn new(address: u8) -> Self {
         SabertoothModel {
             state: SabertoothState {
@@ -86,13 +91,19 @@ impl SabertoothModel {
                 baud: None,
                 last_valid_packet: None,
                 timeouts_tripped: 0,
-                commands: Vec::new(),
+                commands: CommandLog::default(),
                 ignored_packets: 0,
                 disconnected: false,
                 now: Duration::ZERO,
             },
             rx: Vec::with_capacity(4),
         }
+    }
+
+    /// The same model with its command log keeping at most `limit` commands.
+    pub fn with_log_limit(mut self, limit: LogLimit) -> Self {
+        self.state.commands.set_limit(limit);
+        self
     }
 
     fn execute(&mut self, command: Command) {

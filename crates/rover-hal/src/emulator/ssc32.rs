@@ -31,18 +31,18 @@
 //! assert_eq!(replies, vec![vec![150]]);
 //! ```
 
-use crate::emulator::{DeviceModel, Emulator, ModelContext};
+use crate::emulator::{CommandLog, DeviceModel, Emulator, LogLimit, ModelContext};
 use crate::servo::ssc32::{
     CHANNELS, CR, DONE, MAX_PULSE_US, MIN_PULSE_US, MOVING, Ssc32Command, encode_pulse,
 };
-use std::collections::VecDeque;
 use std::time::Duration;
 
 /// The version text the emulated board reports to `VER`.
 pub const EMULATED_VERSION: &str = "SSC32-V2.50USB";
 /// Longest line the emulated board buffers; a longer one is dropped.
 pub const MAX_LINE: usize = 512;
-/// Number of recent commands kept in [`Ssc32Model::history`].
+/// Commands kept in the log ([`Ssc32Model::history`]) by default: the latest 256
+/// ([`Ssc32Model::with_log_limit`] to change it).
 pub const HISTORY: usize = 256;
 
 /// One emulated output channel.
@@ -87,7 +87,7 @@ pub struct Ssc32Model {
     now: Duration,
     line: Vec<u8>,
     overflow: bool,
-    history: VecDeque<Ssc32Command>,
+    history: CommandLog<Ssc32Command>,
     ignored: u64,
     connected: bool,
 }
@@ -109,7 +109,7 @@ impl Ssc32Model {
             now: Duration::ZERO,
             line: Vec::new(),
             overflow: false,
-            history: VecDeque::new(),
+            history: CommandLog::new(LogLimit::Latest(HISTORY)),
             ignored: 0,
             connected: true,
         }
@@ -141,9 +141,23 @@ impl Ssc32Model {
         self.channels.iter().any(|c| c.is_moving(self.now))
     }
 
-    /// The last [`HISTORY`] commands received, oldest first.
-    pub fn history(&self) -> &VecDeque<Ssc32Command> {
+    /// The latest commands received, oldest first, within the log's limit
+    /// ([`CommandLog::dropped`] counts the older ones).
+    pub fn history(&self) -> &CommandLog<Ssc32Command> {
         &self.history
+    }
+
+    /// The same model with its command log keeping at most `limit` commands (default
+    /// [`LogLimit::Latest`]`(`[`HISTORY`]`)`).
+    pub fn with_log_limit(mut self, limit: LogLimit) -> Self {
+        self.history.set_limit(limit);
+        self
+    }
+
+    /// Changes the limit of the command log; a smaller one drops the oldest commands at once
+    /// (counted in [`CommandLog::dropped`]).
+    pub fn set_log_limit(&mut self, limit: LogLimit) {
+        self.history.set_limit(limit);
     }
 
     /// Lines that were not commands (ignored without a reply, as on the board).
@@ -254,10 +268,7 @@ impl DeviceModel for Ssc32Model {
                     match Ssc32Command::parse(&line) {
                         Ok(cmd) => {
                             self.execute(&cmd, replies);
-                            if self.history.len() == HISTORY {
-                                self.history.pop_front();
-                            }
-                            self.history.push_back(cmd);
+                            self.history.push(cmd);
                         }
                         Err(_) => self.ignored += 1,
                     }

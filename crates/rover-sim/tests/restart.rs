@@ -1,0 +1,150 @@
+//! A run restarted on the same emulators (`ClosedLoop::restart`): the drivers are opened again
+//! on the same threads and pseudo-terminals, and the new run is the run a fresh loop makes.
+
+use rover_hal::emulator::ManualClock;
+use rover_hal::motor::MotorController;
+use rover_hal::motor::roboclaw::{RoboClaw, RoboClawConfig};
+use rover_sim::closed_loop::{ClosedLoop, SimConfig, SimRun};
+use rover_sim::course::{Course, ZoneKind};
+use rover_sim::devices::{EmulatedMotors, EmulatedServos, MOTOR_COMMAND_LOG};
+use rover_sim::physics::RoverParams;
+use rover_sim::timeline::Counters;
+use std::sync::Arc;
+
+/// A small, fast configuration (120x90 frames at 5 fps) on solid ground, a dune, solid ground.
+fn config(seed: u64, duration_s: f64) -> SimConfig {
+    let course = Course::from_zones(
+        "short-dune",
+        &[
+            (ZoneKind::Solid, 0.5),
+            (ZoneKind::Dune { height: 0.08 }, 0.12),
+            (ZoneKind::Solid, 1.5),
+        ],
+    )
+    .unwrap();
+    let mut c = SimConfig::new(course);
+    c.width = 120;
+    c.height = 90;
+    c.fps = 5.0;
+    c.duration_s = duration_s;
+    c.seed = seed;
+    c
+}
+
+/// The counters without the one that depends on the machine's load (frames over real time).
+fn counted(c: &Counters) -> Counters {
+    Counters {
+        frames_overrun: 0,
+        ..*c
+    }
+}
+
+fn assert_same_run(a: &SimRun, b: &SimRun) {
+    assert_eq!(a.metrics, b.metrics);
+    assert_eq!(counted(&a.counters), counted(&b.counters));
+    assert_eq!(a.end, b.end);
+    assert_eq!(a.timeline.frames, b.timeline.frames);
+    assert_eq!(a.timeline.events, b.timeline.events);
+}
+
+#[test]
+fn a_restarted_run_is_the_run_of_a_fresh_loop_on_the_same_emulators() {
+    let mut first = ClosedLoop::new(config(1, 30.0)).unwrap();
+    for _ in 0..60 {
+        first.step_frame().unwrap();
+    }
+    let ports = (
+        first.motors().port_name().to_string(),
+        first.servos().port_name().to_string(),
+    );
+    let bytes_before = first.motors().emulator().stats().bytes_received;
+    let (run1, second) = first.restart(config(2, 30.0)).unwrap();
+    assert_eq!(run1.counters.frames, 61, "the first run ended where it was");
+    // Same threads and pseudo-terminals, devices powered up again.
+    assert_eq!(second.motors().port_name(), ports.0);
+    assert_eq!(second.servos().port_name(), ports.1);
+    assert!(second.motors().emulator().is_connected());
+    assert!(second.motors().emulator().stats().bytes_received > bytes_before);
+    let log = second
+        .motors()
+        .emulator()
+        .with_model(|m| m.state.commands.clone());
+    assert!(
+        log.received() < 20,
+        "a fresh log: {} commands",
+        log.received()
+    );
+    assert_eq!(
+        log.limit(),
+        rover_hal::emulator::LogLimit::Latest(MOTOR_COMMAND_LOG)
+    );
+    let restarted = second.run().unwrap();
+    let fresh = ClosedLoop::new(config(2, 30.0)).unwrap().run().unwrap();
+    assert!(fresh.metrics.deployments >= 1, "the run reaches the dune");
+    assert_same_run(&restarted, &fresh);
+}
+
+#[test]
+fn restarts_chain_and_each_run_matches_a_fresh_one() {
+    let mut cl = ClosedLoop::new(config(3, 8.0)).unwrap();
+    for seed in 4..7 {
+        while cl.step_frame().unwrap().is_some() {}
+        let (_, next) = cl.restart(config(seed, 8.0)).unwrap();
+        cl = next;
+    }
+    let last = cl.run().unwrap();
+    let fresh = ClosedLoop::new(config(6, 8.0)).unwrap().run().unwrap();
+    assert_same_run(&last, &fresh);
+}
+
+#[test]
+fn an_invalid_configuration_is_refused_before_the_run_ends() {
+    let mut cl = ClosedLoop::new(config(1, 5.0)).unwrap();
+    cl.step_frame().unwrap();
+    let mut bad = config(2, 5.0);
+    bad.fps = 0.0;
+    assert!(cl.restart(bad).is_err());
+}
+
+#[test]
+fn power_cycle_resets_the_devices_and_respawns_a_disconnected_one() {
+    let clock = Arc::new(ManualClock::new());
+    let params = RoverParams::default();
+    let mut motors = EmulatedMotors::spawn(clock.clone(), &params).unwrap();
+    let mut servos = EmulatedServos::spawn(clock).unwrap();
+    {
+        let mut rc = RoboClaw::open(motors.port_name(), 38400, RoboClawConfig::default()).unwrap();
+        rc.set_duty(0.5, 0.5).unwrap();
+    }
+    let port = motors.port_name().to_string();
+    motors.power_cycle(&params).unwrap();
+    assert_eq!(motors.port_name(), port, "the same pseudo-terminal");
+    let state = motors.emulator().with_model(|m| m.state.clone());
+    assert!(state.is_stopped());
+    assert_eq!(state.commands.received(), 0);
+    assert_eq!(motors.encoder_counts(), [0.0; 2]);
+    // A driver opens it again and drives.
+    {
+        let mut rc = RoboClaw::open(motors.port_name(), 38400, RoboClawConfig::default()).unwrap();
+        rc.set_duty(0.25, 0.25).unwrap();
+        assert_eq!(motors.emulator().with_model(|m| m.state.duty), [8192, 8192]);
+    }
+    // Unplugged: power cycling brings up a new emulator (on a new pseudo-terminal, which may
+    // get the number the old one had).
+    motors.emulator_mut().disconnect();
+    assert!(!motors.emulator().is_connected());
+    motors.power_cycle(&params).unwrap();
+    assert!(motors.emulator().is_connected());
+    assert_eq!(
+        motors.emulator().stats().bytes_received,
+        0,
+        "a new emulator"
+    );
+    let mut rc = RoboClaw::open(motors.port_name(), 38400, RoboClawConfig::default()).unwrap();
+    rc.set_duty(0.25, 0.25).unwrap();
+    // The servo board: every output off again, same pseudo-terminal.
+    let sport = servos.port_name().to_string();
+    servos.power_cycle().unwrap();
+    assert_eq!(servos.port_name(), sport);
+    assert!(servos.pulses().iter().all(|p| *p == 0));
+}
