@@ -94,6 +94,24 @@ def _name_list(text: str) -> list[str]:
     return names
 
 
+#: The filters of ``--denoise`` (``wheelleg.denoise``'s kinds).
+DENOISE_FILTERS = ("off", "box3", "gauss3", "median3", "gauss5")
+
+
+def _add_denoise_option(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    parser.add_argument(
+        "--denoise",
+        nargs="?",
+        const="box3",
+        default="off",
+        choices=DENOISE_FILTERS,
+        metavar="FILTER",
+        help="filter the frames whose ground window is noisy (low light) before the pixel "
+        "tests: --denoise alone is the measured rule, a 3x3 box; or gauss3, median3, gauss5 "
+        "(default off: the thesis)",
+    )
+
+
 def _add_vision_options(parser: argparse.ArgumentParser) -> None:
     """Options of the vision stages shared by ``analyze`` and ``watch``."""
     group = parser.add_argument_group("vision parameters (thesis defaults)")
@@ -107,6 +125,7 @@ def _add_vision_options(parser: argparse.ArgumentParser) -> None:
         help="horizon pixel criterion (default darker: thesis Figure 7)",
     )
     group.add_argument("--beta", type=int, default=5, help="region growing tolerance (default 5)")
+    _add_denoise_option(group)
 
 
 def _add_detector_options(parser: argparse.ArgumentParser) -> None:
@@ -176,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="replay a recording at its own pace (a camera is real time anyway)",
     )
+    _add_denoise_option(drive)
 
     bench = sub.add_parser(
         "bench",
@@ -276,6 +296,7 @@ def _pipeline(args: argparse.Namespace, *, detector: bool, display: bool = False
         "criterion": args.criterion,
         "beta": args.beta,
         "want_display": display,
+        "denoise": args.denoise,
     }
     if detector:
         options["tau"] = args.tau
@@ -575,6 +596,7 @@ def _cmd_drive(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         fps=args.fps,
         max_frames=args.max_frames,
         realtime=args.realtime,
+        denoise=args.denoise,
         out=out,
         err=err,
     )

@@ -323,6 +323,7 @@ def run_drive(
     fps: float | None = None,
     max_frames: int | None = None,
     realtime: bool = False,
+    denoise: str | None = None,
     out: TextIO | None = None,
     err: TextIO | None = None,
 ) -> int:
@@ -331,7 +332,8 @@ def run_drive(
     ``camera`` overrides the configuration's ``[camera] source`` (default camera 0). Returns 0
     when the source ends or ``max_frames`` are done, 1 when the controller gave up, 130 on
     Ctrl-C; configuration problems raise :class:`~wheelleg.ConfigError` and device failures
-    :class:`~wheelleg.DeviceError` (after the safe stop).
+    :class:`~wheelleg.DeviceError` (after the safe stop). ``denoise`` is the pipeline's
+    denoising filter (:class:`~wheelleg.Pipeline`'s ``denoise``; None: off).
     """
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
@@ -339,7 +341,10 @@ def run_drive(
     mount = config.camera
     detector = config.detector
     pipeline = Pipeline(
-        tau=detector["tau_s"], alpha=detector["alpha"], camera=config.camera_model()
+        tau=detector["tau_s"],
+        alpha=detector["alpha"],
+        camera=config.camera_model(),
+        denoise=denoise,
     )
     controller = config.controller_for(gait)
     limits = config.limits

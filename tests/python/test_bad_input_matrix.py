@@ -56,6 +56,8 @@ FRAME_TAKERS: dict[str, Callable[[Any], object]] = {
     "connected_components(intensity)": lambda f: wheelleg.connected_components(FRAME > 100, f),
     "grow_regions": wheelleg.grow_regions,
     "resize_area": lambda f: wheelleg.resize_area(f, 10, 8),
+    "denoise": lambda f: wheelleg.denoise(f, "box3"),
+    "noise_sigma": wheelleg.noise_sigma,
     "Pipeline.process": lambda f: wheelleg.Pipeline().process(f, 0.0),
 }
 
@@ -307,6 +309,11 @@ def _valid_calls(emus: dict[str, Any]) -> Calls:
         ),
         "to_gray": (wheelleg.to_gray, {"image": np.zeros((4, 5, 3), np.uint8), "format": "rgb"}),
         "resize_area": (wheelleg.resize_area, {"frame": FRAME, "width": 10, "height": 8}),
+        "denoise": (
+            wheelleg.denoise,
+            {"frame": FRAME, "kind": "box3", "out": np.empty((40, 50), np.uint8)},
+        ),
+        "noise_sigma": (wheelleg.noise_sigma, {"frame": FRAME, "first_row": 0}),
         "synth_scene": (wheelleg.synth_scene, {"width": 50, "height": 40, "seed": 1}),
         "GroundSignature": (wheelleg.GroundSignature, {"mean": 100.0, "std": 5.0, "count": 10}),
         "Verdict": (wheelleg.Verdict, {"kind": "moving", "timestamp": 1.0}),
@@ -322,7 +329,10 @@ def _valid_calls(emus: dict[str, Any]) -> Calls:
             det.update,
             {"timestamp": 0.0, "signature": SIG, "horizon_row": 11, "regions": regions},
         ),
-        "Pipeline": (wheelleg.Pipeline, {"mu1": 0.5, "tau": 5.0, "want_labels": False}),
+        "Pipeline": (
+            wheelleg.Pipeline,
+            {"mu1": 0.5, "tau": 5.0, "want_labels": False, "denoise": "box3"},
+        ),
         "Pipeline.process": (pipe.process, {"frame": FRAME, "timestamp": 0.0}),
         "Pipeline.landmark_mask": (imaged.landmark_mask, {"out": np.empty((40, 50), np.uint8)}),
         "Pipeline.landmark_display": (

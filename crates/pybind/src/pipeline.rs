@@ -5,14 +5,16 @@ use crate::errors::{config_err, guard, terrain_err};
 use crate::frame::{check_out, copy_into, gray_rows, gray_to_array, labels_to_array, vec_to_array};
 use crate::regions::{PyRegions, region_dict};
 use crate::vision::{
-    PyHorizon, PySignature, criterion, ground_params, region_params, signature_dict,
+    PyHorizon, PySignature, criterion, denoise_params, ground_params, region_params, signature_dict,
 };
-use numpy::PyArray2;
+use numpy::ndarray::ArrayView2;
+use numpy::{PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
+use std::sync::{Arc, Mutex, Weak};
 use terrain_core::camera::CameraModel;
-use terrain_core::frame::GrayImage;
+use terrain_core::frame::{GrayImage, LabelImage};
 use terrain_core::ground::GroundSignature;
 use terrain_core::horizon::{Horizon, HorizonParams};
 use terrain_core::landmarks::LandmarkParams;
@@ -574,6 +576,83 @@ impl PyFrameReport {
     }
 }
 
+/// How many label buffers whose views are gone a pipeline keeps for its next views: two are
+/// enough for a loop that keeps the previous frame's view while the next frame is processed.
+const LABEL_POOL: usize = 2;
+
+/// A pipeline's label buffers that no numpy view uses any more, shared with the
+/// [`LabelBuffer`]s it handed out (they give their buffer back when their last view goes).
+#[derive(Debug, Default)]
+struct LabelPool(Mutex<Vec<LabelImage>>);
+
+impl LabelPool {
+    /// A buffer from the pool, if any.
+    fn take(&self) -> Option<LabelImage> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).pop()
+    }
+
+    /// Keeps `buf` for a later view, unless the pool is full.
+    fn put(&self, buf: LabelImage) {
+        let mut spares = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if spares.len() < LABEL_POOL {
+            spares.push(buf);
+        }
+    }
+}
+
+/// The memory behind the read-only arrays of `Pipeline.labels_view()`: one frame's label
+/// image, never written after it is made. It is the arrays' `base`, so it lives as long as
+/// any view of it (slices included), even after the pipeline; then its buffer goes back to
+/// the pipeline's pool (or is freed when the pipeline is gone).
+#[pyclass(frozen, module = "wheelleg._native", name = "_LabelBuffer")]
+struct LabelBuffer {
+    image: Option<LabelImage>,
+    pool: Weak<LabelPool>,
+}
+
+impl LabelBuffer {
+    /// The label image (always there until the buffer is dropped).
+    fn image(&self) -> Option<&LabelImage> {
+        self.image.as_ref()
+    }
+}
+
+impl Drop for LabelBuffer {
+    fn drop(&mut self) {
+        if let (Some(buf), Some(pool)) = (self.image.take(), self.pool.upgrade()) {
+            pool.put(buf);
+        }
+    }
+}
+
+/// A new read-only `(H, W)` `uint32` array over `owner`'s label image, with `owner` as its
+/// base: no copy.
+fn label_view<'py>(owner: &Bound<'py, LabelBuffer>) -> PyResult<Bound<'py, PyArray2<u32>>> {
+    let py = owner.py();
+    let Some(img) = owner.get().image() else {
+        return Err(crate::errors::new_err(
+            py,
+            crate::errors::Kind::Wheelleg,
+            "internal error: a label buffer without labels".to_owned(),
+        ));
+    };
+    let view = ArrayView2::from_shape((img.height(), img.width()), img.as_raw()).map_err(|e| {
+        crate::errors::new_err(
+            py,
+            crate::errors::Kind::Wheelleg,
+            format!("internal error: label buffer of the wrong size: {e}"),
+        )
+    })?;
+    // SAFETY: the array points into `owner`'s label image, which `owner` (the array's base,
+    // kept alive by it) never writes, moves or frees while it lives: `LabelBuffer` is frozen
+    // and only its `Drop` takes the image out.
+    let arr = unsafe { PyArray2::borrow_from_array(&view, owner.clone().into_any()) };
+    // Read-only: and since its base is not a writeable array numpy refuses to make it
+    // writeable again (`setflags(write=True)` raises).
+    drop(arr.try_readwrite()?.make_nonwriteable());
+    Ok(arr)
+}
+
 /// The whole per-frame pipeline (ground signature, horizon, landmarks, regions, verdict),
 /// reusing its buffers from frame to frame. Defaults are the thesis's values.
 ///
@@ -582,6 +661,34 @@ impl PyFrameReport {
 #[pyclass(module = "wheelleg._native", name = "Pipeline")]
 pub struct PyPipeline {
     inner: Pipeline,
+    /// The last frame's labels as handed to numpy by `labels_view` (made on its first call
+    /// after the frame; dropped by the next `process`, the views keep it alive).
+    view: Option<Py<LabelBuffer>>,
+    /// Label buffers that no view uses any more.
+    pool: Arc<LabelPool>,
+}
+
+impl PyPipeline {
+    /// The last frame's label image (handed to the views, or still the Rust pipeline's), or
+    /// None.
+    fn last_labels(&self) -> Option<&LabelImage> {
+        match &self.view {
+            Some(owner) => owner.get().image(),
+            None => self.inner.label_image(),
+        }
+    }
+
+    /// Before a frame: forget the last frame's view buffer (its views keep it alive; with none
+    /// left, it goes back to the pool now) and give the Rust pipeline a buffer from the pool
+    /// if it handed its own to the views.
+    fn new_frame(&mut self) {
+        self.view = None;
+        if let Some(buf) = self.pool.take()
+            && let Some(unused) = self.inner.give_label_buffer(buf)
+        {
+            self.pool.put(unused);
+        }
+    }
 }
 
 #[pymethods]
@@ -592,6 +699,14 @@ impl PyPipeline {
     /// `grow_regions`; `min_area`: smallest landmark region; `tau`, `alpha` and the rest: the
     /// detector; `camera`: report motion in metres; `want_labels` / `want_display`: keep the
     /// label image / the Figure 8d display of each frame.
+    ///
+    /// `denoise`: None or `"off"` (the thesis: no filter), or a filter (`"box3"`, `"gauss3"`,
+    /// `"median3"`, `"gauss5"`, as `denoise()`) run on the frames whose raw ground window is
+    /// noisy: ground standard deviation `s_g >= denoise_min_std * A_g` and then sensor noise
+    /// (`noise_sigma` of the ground window) `>= denoise_min_noise * A_g`. The filtered frame
+    /// then gives every result (signature, horizon, landmarks, regions, images). The defaults
+    /// (0.14, 0.08) are the rule measured on the twin (a 3x3 box on its 5 % light, never on
+    /// 50 % and 100 %); both 0 filter every frame.
     #[new]
     #[pyo3(signature = (
         *, mu1 = 0.5, mu2 = 0.8, criterion = "darker", k = 2.0, ground_rows = None,
@@ -599,7 +714,8 @@ impl PyPipeline {
         horizon_tolerance = 2.0, landmark_tolerance = 2.0, match_radius = 12.0,
         min_area_ratio = 0.5, min_landmark_area = 10, max_landmarks = 16,
         max_unmatched_landmarks = 2, require_landmarks = false, history_len = 64,
-        camera = None, want_labels = false, want_display = false
+        camera = None, want_labels = false, want_display = false, denoise = None,
+        denoise_min_std = 0.14, denoise_min_noise = 0.08
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -626,6 +742,9 @@ impl PyPipeline {
         camera: Option<PyRef<'_, PyCamera>>,
         want_labels: bool,
         want_display: bool,
+        denoise: Option<&str>,
+        denoise_min_std: f64,
+        denoise_min_noise: f64,
     ) -> PyResult<Self> {
         guard(|| {
             let params = PipelineParams {
@@ -654,12 +773,16 @@ impl PyPipeline {
                     history_len,
                 )?,
                 camera: camera.map(|c| c.inner),
-                denoise: terrain_core::denoise::DenoiseParams::off(),
+                denoise: denoise_params(py, denoise, denoise_min_std, denoise_min_noise)?,
                 display_image: want_display,
                 label_image: want_labels,
             };
             let inner = Pipeline::new(params).map_err(|e| terrain_err(py, e))?;
-            Ok(PyPipeline { inner })
+            Ok(PyPipeline {
+                inner,
+                view: None,
+                pool: Arc::default(),
+            })
         })
     }
 
@@ -675,6 +798,7 @@ impl PyPipeline {
         guard(|| {
             let px = gray_rows(frame, "frame")?;
             let view = px.gray_view(py)?;
+            self.new_frame();
             let inner = &mut self.inner;
             let report = py
                 .detach(|| inner.process(view, timestamp))
@@ -695,6 +819,7 @@ impl PyPipeline {
         guard(|| {
             let px = gray_rows(frame, "frame")?;
             let view = px.gray_view(py)?;
+            self.new_frame();
             let inner = &mut self.inner;
             let (report, took) = py.detach(|| {
                 let t0 = std::time::Instant::now();
@@ -750,7 +875,7 @@ impl PyPipeline {
         py: Python<'py>,
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyArray2<u32>>>> {
-        guard(|| match (self.inner.label_image(), out) {
+        guard(|| match (self.last_labels(), out) {
             (Some(l), Some(o)) => {
                 copy_into(o, "out", "uint32", l.as_raw(), l.height(), l.width()).map(Some)
             }
@@ -758,6 +883,38 @@ impl PyPipeline {
             (None, Some(o)) => check_out::<u32>(o, "out", "uint32").map(|()| None),
             (None, None) => Ok(None),
         })
+    }
+
+    /// The last frame's `uint32` label image as a read-only array, without a copy, or None
+    /// (as for `labels`). The array's memory belongs to that frame: the next `process` never
+    /// changes it, and it outlives the pipeline (slices of it keep it alive too; `copy()` it
+    /// to write). The first call after a frame takes the pipeline's own label buffer, and the
+    /// next frame is painted into another one; later calls for the frame share it. Once every
+    /// view of a buffer is gone the buffer is reused for a later frame, so a loop that keeps
+    /// only the last frame's views allocates nothing.
+    fn labels_view<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<u32>>>> {
+        guard(|| {
+            if self.view.is_none() {
+                let Some(image) = self.inner.take_label_image() else {
+                    return Ok(None);
+                };
+                let owner = LabelBuffer {
+                    image: Some(image),
+                    pool: Arc::downgrade(&self.pool),
+                };
+                self.view = Some(Py::new(py, owner)?);
+            }
+            match &self.view {
+                Some(owner) => label_view(owner.bind(py)).map(Some),
+                None => Ok(None),
+            }
+        })
+    }
+
+    /// The filter named by `denoise` (`"off"` when the pipeline never denoises).
+    #[getter]
+    fn denoise(&self) -> &'static str {
+        self.inner.params().denoise.filter.name()
     }
 
     /// The report of the last frame processed without error, or None.

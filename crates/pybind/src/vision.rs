@@ -1,14 +1,17 @@
-//! The per-frame kernels of terrain-core: conversion, resize, ground signature, horizon,
-//! landmarks and regions. Each borrows its frames in place ([`crate::frame`]), releases the GIL
+//! The per-frame kernels of terrain-core: conversion, resize, denoising, ground signature,
+//! horizon, landmarks and regions. Each borrows its frames in place ([`crate::frame`]), releases the GIL
 //! while the kernel runs and returns frozen objects or numpy arrays that own Rust buffers.
 
 use crate::errors::{config_err, frame_err, guard, terrain_err};
-use crate::frame::{Layout, gray_rows, gray_to_array, labels_into_array, mask_rows, pixel_rows};
+use crate::frame::{
+    Layout, copy_into, gray_rows, gray_to_array, labels_into_array, mask_rows, pixel_rows,
+};
 use crate::regions::PyRegions;
 use numpy::{PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use terrain_core::convert::{self, PixelFormat};
+use terrain_core::denoise::{self as tc_denoise, Denoise, DenoiseParams};
 use terrain_core::frame::{GrayImage, GrayView, LabelImage};
 use terrain_core::ground::{self, GroundParams, GroundSignature, GroundWindow};
 use terrain_core::horizon::{self, Horizon, HorizonCriterion, HorizonParams};
@@ -174,6 +177,136 @@ pub fn check_output_size(py: Python<'_>, width: usize, height: usize) -> PyResul
             ),
         )),
     }
+}
+
+/// The denoising filter named `name` (the argument `what`): `"off"`, `"box3"`, `"gauss3"`,
+/// `"median3"` or `"gauss5"`, else `ConfigError` naming `what`.
+pub fn denoise_filter(py: Python<'_>, what: &str, name: &str) -> PyResult<Denoise> {
+    Denoise::ALL
+        .into_iter()
+        .find(|d| d.name() == name)
+        .ok_or_else(|| {
+            let names: Vec<String> = Denoise::ALL
+                .iter()
+                .map(|d| format!("\"{}\"", d.name()))
+                .collect();
+            config_err(
+                py,
+                format!("{what} must be one of {}, got {name:?}", names.join(", ")),
+            )
+        })
+}
+
+/// The pipeline's denoising rule from the Python keywords `denoise` (None: off),
+/// `denoise_min_std` and `denoise_min_noise` (finite, `>= 0`), else `ConfigError` naming the
+/// keyword.
+pub fn denoise_params(
+    py: Python<'_>,
+    filter: Option<&str>,
+    min_std: f64,
+    min_noise: f64,
+) -> PyResult<DenoiseParams> {
+    let filter = match filter {
+        None => Denoise::Off,
+        Some(name) => denoise_filter(py, "denoise", name)?,
+    };
+    for (name, v) in [
+        ("denoise_min_std", min_std),
+        ("denoise_min_noise", min_noise),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(config_err(
+                py,
+                format!("{name} must be finite and >= 0, got {v}"),
+            ));
+        }
+    }
+    let p = DenoiseParams {
+        filter,
+        min_relative_std: min_std,
+        min_relative_noise: min_noise,
+    };
+    p.validate().map_err(|e| terrain_err(py, e))?;
+    Ok(p)
+}
+
+/// Runs `f` with this thread's denoising buffer (kept from call to call, so that `out=`
+/// calls on frames of one size allocate nothing), or a fresh one when the thread's is in use.
+fn with_denoise_buffer<T>(f: impl FnOnce(&mut Option<GrayImage>) -> T) -> T {
+    thread_local! {
+        static BUFFER: std::cell::RefCell<Option<GrayImage>> = const { std::cell::RefCell::new(None) };
+    }
+    BUFFER.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => f(&mut buf),
+        Err(_) => f(&mut None),
+    })
+}
+
+/// `frame` filtered by `kind` (`"box3"`: 3x3 mean, `"gauss3"`: 3x3 binomial, `"median3"`: 3x3
+/// median, `"gauss5"`: 5x5 binomial, `"off"`: a copy); edges replicated, means rounded half
+/// up, every CPU level the same bytes. A new `(H, W)` `uint8` array, or with `out` (a
+/// writeable C-contiguous `uint8` array of the frame's shape, `frame` itself included) the
+/// result written into `out`, which is returned.
+#[pyfunction]
+#[pyo3(signature = (frame, kind, out = None))]
+pub fn denoise<'py>(
+    py: Python<'py>,
+    frame: &Bound<'py, PyAny>,
+    kind: &str,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    guard(|| {
+        let filter = denoise_filter(py, "kind", kind)?;
+        let Some(out) = out else {
+            let px = gray_rows(frame, "frame")?;
+            let view = px.gray_view(py)?;
+            let img = py
+                .detach(|| tc_denoise::denoise_image(view, filter))
+                .map_err(|e| terrain_err(py, e))?;
+            return gray_to_array(py, img);
+        };
+        with_denoise_buffer(|slot| {
+            let (w, h) = {
+                // The frame is borrowed only for the filter: `out` may be the frame itself.
+                let px = gray_rows(frame, "frame")?;
+                let view = px.gray_view(py)?;
+                let (w, h) = (view.width(), view.height());
+                let buf = match slot {
+                    Some(buf) => {
+                        buf.resize(w, h).map_err(|e| frame_err(py, e.to_string()))?;
+                        buf
+                    }
+                    None => {
+                        slot.insert(GrayImage::new(w, h).map_err(|e| frame_err(py, e.to_string()))?)
+                    }
+                };
+                py.detach(|| tc_denoise::denoise(view, buf, filter))
+                    .map_err(|e| terrain_err(py, e))?;
+                (w, h)
+            };
+            let buf = slot.as_ref().map(|b| b.as_raw()).unwrap_or_default();
+            copy_into(out, "out", "uint8", buf, h, w)
+        })
+    })
+}
+
+/// The standard deviation of the white sensor noise in rows `first_row..` of `frame`
+/// (Immerkaer's estimator: the mean absolute response to the 3x3 Laplacian difference, times
+/// `sqrt(pi / 2) / 6`), as the pipeline's denoising rule measures it in the ground window;
+/// None when fewer than 3 rows or 3 columns remain.
+#[pyfunction]
+#[pyo3(signature = (frame, first_row = 0))]
+pub fn noise_sigma(
+    py: Python<'_>,
+    frame: &Bound<'_, PyAny>,
+    first_row: i64,
+) -> PyResult<Option<f64>> {
+    guard(|| {
+        let px = gray_rows(frame, "frame")?;
+        let view = px.gray_view(py)?;
+        let first = ranged(py, "first_row", first_row, 0, view.height() as i64)? as usize;
+        Ok(py.detach(|| tc_denoise::noise_sigma(view, first)))
+    })
 }
 
 /// Region parameters from Python values.
@@ -528,6 +661,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(grow_regions, m)?)?;
     m.add_function(wrap_pyfunction!(to_gray, m)?)?;
     m.add_function(wrap_pyfunction!(resize_area, m)?)?;
+    m.add_function(wrap_pyfunction!(denoise, m)?)?;
+    m.add_function(wrap_pyfunction!(noise_sigma, m)?)?;
     Ok(())
 }
 
@@ -587,6 +722,32 @@ mod tests {
                 class_name(py, &pixel_format(py, "BGR").unwrap_err()),
                 "ConfigError"
             );
+        });
+    }
+
+    #[test]
+    fn denoise_options_by_name_and_bad_ones_name_their_field() {
+        with_py(|py| {
+            for d in Denoise::ALL {
+                assert_eq!(denoise_filter(py, "kind", d.name()).unwrap(), d);
+            }
+            let e = denoise_filter(py, "kind", "Box3").unwrap_err();
+            assert_eq!(class_name(py, &e), "ConfigError");
+            assert!(message(py, &e).starts_with("kind must be one of \"off\", \"box3\""));
+            let rule = denoise_params(py, Some("box3"), 0.14, 0.08).unwrap();
+            assert_eq!(rule, DenoiseParams::default());
+            let off = denoise_params(py, None, 0.14, 0.08).unwrap();
+            assert_eq!(off.filter, Denoise::Off);
+            for (filter, min_std, min_noise, field) in [
+                (Some("box"), 0.1, 0.1, "denoise must"),
+                (Some("box3"), -0.1, 0.1, "denoise_min_std must"),
+                (None, f64::NAN, 0.1, "denoise_min_std must"),
+                (Some("gauss5"), 0.1, f64::INFINITY, "denoise_min_noise must"),
+            ] {
+                let e = denoise_params(py, filter, min_std, min_noise).unwrap_err();
+                assert_eq!(class_name(py, &e), "ConfigError");
+                assert!(message(py, &e).starts_with(field), "{}", message(py, &e));
+            }
         });
     }
 

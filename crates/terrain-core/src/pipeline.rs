@@ -101,6 +101,8 @@ pub struct Pipeline {
     size: (usize, usize),
     display: Option<GrayImage>,
     labels: Option<LabelImage>,
+    /// A label buffer given back by [`Pipeline::give_label_buffer`], for the next label image.
+    spare_labels: Option<LabelImage>,
     /// The filtered frame, when the last frame was denoised.
     denoised: Option<GrayImage>,
     scratch: RegionScratch,
@@ -119,6 +121,7 @@ impl Clone for Pipeline {
             size: self.size,
             display: self.display.clone(),
             labels: self.labels.clone(),
+            spare_labels: None,
             denoised: self.denoised.clone(),
             scratch: self.scratch.clone(),
             report: self.report.clone(),
@@ -147,6 +150,7 @@ impl Pipeline {
             size: (0, 0),
             display: None,
             labels: None,
+            spare_labels: None,
             denoised: None,
             scratch: RegionScratch::default(),
             report: FrameReport {
@@ -244,7 +248,10 @@ impl Pipeline {
             }
         }
         if p.label_image && self.labels.is_none() {
-            self.labels = Some(LabelImage::new(w, h)?);
+            self.labels = Some(match self.spare_labels.take() {
+                Some(spare) => spare,
+                None => LabelImage::new(w, h)?,
+            });
         }
         let labels = match &mut self.labels {
             Some(labels) if p.label_image => {
@@ -327,5 +334,27 @@ impl Pipeline {
     /// for it.
     pub fn label_image(&self) -> Option<&LabelImage> {
         self.labels.as_ref().filter(|_| self.valid)
+    }
+
+    /// Moves the last frame's label image out of the pipeline, without a copy (`None` when
+    /// [`Pipeline::label_image`] is `None`). Afterwards [`Pipeline::label_image`] is `None`
+    /// until the next frame, which paints its labels into a new buffer, or into one given with
+    /// [`Pipeline::give_label_buffer`] (so that handing every frame's labels over allocates
+    /// nothing once two buffers take turns).
+    pub fn take_label_image(&mut self) -> Option<LabelImage> {
+        if self.valid { self.labels.take() } else { None }
+    }
+
+    /// Gives the pipeline `buffer` (any size, any contents: it is resized and every label
+    /// repainted) to paint its next label image into instead of allocating one. Returns it
+    /// back when the pipeline does not need it (it has a buffer already, or keeps no label
+    /// image).
+    pub fn give_label_buffer(&mut self, buffer: LabelImage) -> Option<LabelImage> {
+        if self.params.label_image && self.labels.is_none() && self.spare_labels.is_none() {
+            self.spare_labels = Some(buffer);
+            None
+        } else {
+            Some(buffer)
+        }
     }
 }

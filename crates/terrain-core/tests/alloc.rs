@@ -242,3 +242,41 @@ fn conversions_allocate_nothing() {
         }
     }
 }
+
+/// One frame of a caller that hands the label images over: the buffer of two frames ago (its
+/// views gone) goes back to the pipeline, the new frame's labels are taken out.
+fn hand_over(p: &mut Pipeline, t: f64, f: &GrayImage, kept: &mut [Option<LabelImage>; 2]) -> usize {
+    if let Some(buf) = kept[0].take() {
+        assert!(p.give_label_buffer(buf).is_none());
+    }
+    p.process(f.view(), t).unwrap();
+    let labels = p.take_label_image().unwrap();
+    assert!(p.label_image().is_none());
+    let labelled = labels.as_raw().iter().filter(|&&v| v != 0).count();
+    kept.swap(0, 1);
+    kept[1] = Some(labels);
+    labelled
+}
+
+#[test]
+fn handing_the_label_images_over_allocates_nothing_with_two_buffers() {
+    // As the Python binding's `labels_view` does: two buffers take turns, none is allocated.
+    let params = PipelineParams {
+        label_image: true,
+        ..PipelineParams::default()
+    };
+    let frames = frames(200, 150, 40);
+    let mut p = Pipeline::new(params).unwrap();
+    let mut kept = [None, None];
+    for (i, f) in frames.iter().take(5).enumerate() {
+        hand_over(&mut p, i as f64 * 0.1, f, &mut kept);
+    }
+    let mut labelled = 0;
+    let n = allocations(|| {
+        for (i, f) in frames.iter().enumerate().skip(5) {
+            labelled += hand_over(&mut p, i as f64 * 0.1, f, &mut kept);
+        }
+    });
+    assert!(labelled > 0, "the frames must have landmark regions");
+    assert_eq!(n, 0, "{n} allocations with the label images handed over");
+}

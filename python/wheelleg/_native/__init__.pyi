@@ -155,6 +155,12 @@ def to_gray(image: npt.NDArray[np.uint8], format: str) -> _Frame:
 def resize_area(frame: _Frame, width: int, height: int) -> _Frame:
     """``frame`` resized by exact area averaging."""
 
+def denoise(frame: _Frame, kind: str, out: _Frame | None = None) -> _Frame:
+    """``frame`` filtered by ``kind`` (off, box3, gauss3, median3, gauss5): new, or into ``out``."""
+
+def noise_sigma(frame: _Frame, first_row: int = 0) -> float | None:
+    """The sensor noise (standard deviation) of rows ``first_row..`` of ``frame``."""
+
 # ------------------------------------------------------------------- camera, detector, pipeline
 
 @final
@@ -279,6 +285,9 @@ class Pipeline:
         camera: CameraModel | None = None,
         want_labels: bool = False,
         want_display: bool = False,
+        denoise: str | None = None,
+        denoise_min_std: float = 0.14,
+        denoise_min_noise: float = 0.08,
     ) -> Pipeline: ...
     def process(self, frame: _Frame, timestamp: float) -> FrameReport: ...
     def reset_detector(self) -> None: ...
@@ -288,6 +297,10 @@ class Pipeline:
         """The last frame's display: a new array, or copied into ``out`` (returned)."""
     def labels(self, out: _Labels | None = None) -> _Labels | None:
         """The last frame's labels: a new array, or copied into ``out`` (returned)."""
+    def labels_view(self) -> _Labels | None:
+        """The last frame's labels, read-only; the next frame never changes them."""
+    @property
+    def denoise(self) -> str: ...
     def last_report(self) -> FrameReport | None: ...
 
 @final
@@ -789,6 +802,7 @@ __all__ = [
     "Verdict",
     "WheellegError",
     "connected_components",
+    "denoise",
     "emulator",
     "find_horizon",
     "ground_signature",
@@ -796,6 +810,7 @@ __all__ = [
     "horizon_display",
     "landmark_display",
     "landmark_mask",
+    "noise_sigma",
     "resize_area",
     "synth_scene",
     "to_gray",
