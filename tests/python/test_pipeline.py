@@ -220,3 +220,51 @@ def test_threads_processing_at_once_give_the_serial_results() -> None:
         t.join()
     assert results == serial
     assert serial[0] != serial[1]
+
+
+def _rock_and_faint_patch() -> np.ndarray:
+    """Uniform ground (190) with a dark rock (contrast 0.6) and a faint patch (contrast 0.21,
+    under the landmark threshold 0.8 * 190 = 152 but fainter than the default 0.25 limit)."""
+    frame = np.full((150, 200), 190, dtype=np.uint8)
+    frame[40:52, 30:42] = 76
+    frame[60:72, 120:132] = 150
+    return frame
+
+
+@pytest.mark.parametrize(("contrast", "kept", "faint"), [(0.25, 1, 1), (0.0, 2, 0), (0.2, 2, 0)])
+def test_faint_landmarks_are_left_out_by_contrast(contrast: float, kept: int, faint: int) -> None:
+    frame = _rock_and_faint_patch()
+    pipeline = wheelleg.Pipeline(tau=1.0, min_landmark_contrast=contrast)
+    report = None
+    for i in range(12):
+        report = pipeline.process(frame, i / 8.0)
+    assert report is not None
+    assert len(report.regions) == 2  # both are landmark regions of the mask
+    evidence = report.verdict.evidence
+    assert evidence["landmarks_current"] == kept
+    assert evidence["landmarks_faint"] == faint
+    assert report.verdict.kind == "stuck"
+
+
+def test_the_detector_alone_takes_the_contrast_limit_by_keyword() -> None:
+    frame = _rock_and_faint_patch()
+    counts = []
+    for contrast in (0.25, 0.0):
+        pipeline = wheelleg.Pipeline()
+        detector = wheelleg.ImmobilityDetector(tau=1.0, min_landmark_contrast=contrast)
+        verdict = None
+        for i in range(12):
+            report = pipeline.process(frame, i / 8.0)
+            horizon = None if report.horizon is None else report.horizon.row
+            verdict = detector.update(i / 8.0, report.signature, horizon, report.regions)
+        assert verdict is not None
+        counts.append(verdict.evidence["landmarks_current"])
+    assert counts == [1, 2]
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
+def test_bad_contrast_limits_are_config_errors(bad: float) -> None:
+    with pytest.raises(wheelleg.ConfigError, match="min_landmark_contrast"):
+        wheelleg.ImmobilityDetector(min_landmark_contrast=bad)
+    with pytest.raises(wheelleg.ConfigError, match="min_landmark_contrast"):
+        wheelleg.Pipeline(min_landmark_contrast=bad)

@@ -193,6 +193,7 @@ impl PyVerdict {
         d.set_item("landmarks_current", e.landmarks_current)?;
         d.set_item("landmarks_reference", e.landmarks_reference)?;
         d.set_item("landmarks_matched", e.landmarks_matched)?;
+        d.set_item("landmarks_faint", e.landmarks_faint)?;
         d.set_item("median_motion_px", e.median_motion_px)?;
         d.set_item("max_motion_px", e.max_motion_px)?;
         d.set_item("median_motion_m", e.median_motion_m)?;
@@ -251,7 +252,8 @@ impl PyVerdict {
     /// The evidence, a dict: `criteria_held` (list of `"ground"`, `"horizon"`, `"landmarks"`),
     /// `first_failed`, `reference_age` (s), each criterion's outcome (`"held"`, `"failed"`,
     /// `"skipped"`) and measure (`ground_change`, `horizon_shift_rows`), landmark counts
-    /// (`landmarks_current`, `landmarks_reference`, `landmarks_matched`), `median_motion_px`,
+    /// (`landmarks_current`, `landmarks_reference`, `landmarks_matched`, `landmarks_faint`: the
+    /// current frame's regions left out as too faint), `median_motion_px`,
     /// `max_motion_px`, `median_motion_m` (with a camera) and `reason`.
     #[getter]
     fn evidence<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -298,6 +300,7 @@ fn detector_params(
     min_landmark_area: i64,
     max_landmarks: i64,
     max_unmatched_landmarks: i64,
+    min_landmark_contrast: f64,
     require_landmarks: bool,
     history_len: i64,
 ) -> PyResult<DetectorParams> {
@@ -313,7 +316,7 @@ fn detector_params(
         min_area_ratio,
         min_landmark_area: count("min_landmark_area", min_landmark_area)? as u64,
         max_landmarks: count("max_landmarks", max_landmarks)?,
-        min_landmark_contrast: DetectorParams::default().min_landmark_contrast,
+        min_landmark_contrast,
         max_unmatched_landmarks: count("max_unmatched_landmarks", max_unmatched_landmarks)?,
         require_landmarks,
         history_len: count("history_len", history_len)?,
@@ -334,12 +337,18 @@ pub struct PyDetector {
 
 #[pymethods]
 impl PyDetector {
-    /// A detector; defaults are the thesis's values (`tau` 5 s, `alpha` 2 grey levels).
+    /// A detector; defaults are the thesis's values (`tau` 5 s, `alpha` 2 grey levels) but for
+    /// two measured on the digital twin: `max_unmatched_landmarks` 2 (0 in the thesis) and the
+    /// keyword-only `min_landmark_contrast` 0.25 (0 in the thesis): a region counts as a
+    /// landmark only if its mean grey is at most `(1 - min_landmark_contrast)` times the ground
+    /// mean, so regions just under the landmark threshold, which flicker with the sensor noise,
+    /// do not read as motion of a stalled rover. In `[0, 1]`; `ConfigError` otherwise.
     #[new]
     #[pyo3(signature = (
         tau = 5.0, alpha = 2.0, horizon_tolerance = 2.0, landmark_tolerance = 2.0,
         match_radius = 12.0, min_area_ratio = 0.5, min_landmark_area = 10, max_landmarks = 16,
-        max_unmatched_landmarks = 2, require_landmarks = false, history_len = 64, camera = None
+        max_unmatched_landmarks = 2, require_landmarks = false, history_len = 64, camera = None,
+        *, min_landmark_contrast = 0.25
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -356,6 +365,7 @@ impl PyDetector {
         require_landmarks: bool,
         history_len: i64,
         camera: Option<PyRef<'_, PyCamera>>,
+        min_landmark_contrast: f64,
     ) -> PyResult<Self> {
         guard(|| {
             let params = detector_params(
@@ -369,6 +379,7 @@ impl PyDetector {
                 min_landmark_area,
                 max_landmarks,
                 max_unmatched_landmarks,
+                min_landmark_contrast,
                 require_landmarks,
                 history_len,
             )?;
@@ -654,7 +665,8 @@ fn label_view<'py>(owner: &Bound<'py, LabelBuffer>) -> PyResult<Bound<'py, PyArr
 }
 
 /// The whole per-frame pipeline (ground signature, horizon, landmarks, regions, verdict),
-/// reusing its buffers from frame to frame. Defaults are the thesis's values.
+/// reusing its buffers from frame to frame. Defaults are the thesis's values, but for the
+/// detector's `max_unmatched_landmarks` and `min_landmark_contrast` (see `ImmobilityDetector`).
 ///
 /// One pipeline per thread: `process` releases the GIL, and a second thread calling into the
 /// same pipeline meanwhile gets a `RuntimeError` (already borrowed).
@@ -697,7 +709,7 @@ impl PyPipeline {
     /// ground window (None: the bottom sixth); `landmark_mu2`: the landmark threshold (None:
     /// `mu2`); `beta`: unused by the landmark labelling, accepted for symmetry with
     /// `grow_regions`; `min_area`: smallest landmark region; `tau`, `alpha` and the rest: the
-    /// detector; `camera`: report motion in metres; `want_labels` / `want_display`: keep the
+    /// detector (as `ImmobilityDetector`); `camera`: report motion in metres; `want_labels` / `want_display`: keep the
     /// label image / the Figure 8d display of each frame.
     ///
     /// `denoise`: None or `"off"` (the thesis: no filter), or a filter (`"box3"`, `"gauss3"`,
@@ -713,8 +725,8 @@ impl PyPipeline {
         landmark_mu2 = None, beta = 5, min_area = 1, tau = 5.0, alpha = 2.0,
         horizon_tolerance = 2.0, landmark_tolerance = 2.0, match_radius = 12.0,
         min_area_ratio = 0.5, min_landmark_area = 10, max_landmarks = 16,
-        max_unmatched_landmarks = 2, require_landmarks = false, history_len = 64,
-        camera = None, want_labels = false, want_display = false, denoise = None,
+        max_unmatched_landmarks = 2, min_landmark_contrast = 0.25, require_landmarks = false,
+        history_len = 64, camera = None, want_labels = false, want_display = false, denoise = None,
         denoise_min_std = 0.14, denoise_min_noise = 0.08
     ))]
     #[allow(clippy::too_many_arguments)]
@@ -737,6 +749,7 @@ impl PyPipeline {
         min_landmark_area: i64,
         max_landmarks: i64,
         max_unmatched_landmarks: i64,
+        min_landmark_contrast: f64,
         require_landmarks: bool,
         history_len: i64,
         camera: Option<PyRef<'_, PyCamera>>,
@@ -769,6 +782,7 @@ impl PyPipeline {
                     min_landmark_area,
                     max_landmarks,
                     max_unmatched_landmarks,
+                    min_landmark_contrast,
                     require_landmarks,
                     history_len,
                 )?,
@@ -1124,16 +1138,26 @@ mod tests {
     fn detector_parameters_are_validated() {
         with_py(|py| {
             // the Python signature's defaults are rover-sim-tuned terrain-core's defaults
-            let ok =
-                detector_params(py, 5.0, 2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 2, false, 64).unwrap();
+            let ok = detector_params(
+                py, 5.0, 2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 2, 0.25, false, 64,
+            )
+            .unwrap();
             assert_eq!(ok, DetectorParams::default());
-            let bad_tau = detector_params(py, 0.0, 2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 0, false, 64);
+            let bad_tau = detector_params(
+                py, 0.0, 2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 0, 0.25, false, 64,
+            );
             assert_eq!(class_name(py, &bad_tau.unwrap_err()), "ConfigError");
-            let negative = detector_params(py, 5.0, 2.0, 2.0, 2.0, 12.0, 0.5, -1, 16, 0, false, 64);
+            let negative = detector_params(
+                py, 5.0, 2.0, 2.0, 2.0, 12.0, 0.5, -1, 16, 0, 0.25, false, 64,
+            );
             assert_eq!(class_name(py, &negative.unwrap_err()), "ConfigError");
-            let bad_alpha =
-                detector_params(py, 5.0, -2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 0, false, 64);
+            let bad_alpha = detector_params(
+                py, 5.0, -2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 0, 0.25, false, 64,
+            );
             assert_eq!(class_name(py, &bad_alpha.unwrap_err()), "ConfigError");
+            let faint =
+                detector_params(py, 5.0, 2.0, 2.0, 2.0, 12.0, 0.5, 10, 16, 0, 1.5, false, 64);
+            assert_eq!(class_name(py, &faint.unwrap_err()), "ConfigError");
         });
     }
 

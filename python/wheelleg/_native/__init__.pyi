@@ -222,6 +222,8 @@ class ImmobilityDetector:
         require_landmarks: bool = False,
         history_len: int = 64,
         camera: CameraModel | None = None,
+        *,
+        min_landmark_contrast: float = 0.25,
     ) -> ImmobilityDetector: ...
     def update(
         self,
@@ -280,6 +282,7 @@ class Pipeline:
         min_landmark_area: int = 10,
         max_landmarks: int = 16,
         max_unmatched_landmarks: int = 2,
+        min_landmark_contrast: float = 0.25,
         require_landmarks: bool = False,
         history_len: int = 64,
         camera: CameraModel | None = None,
