@@ -27,7 +27,7 @@
 //! the warm-up. The exit code is non-zero when any check fails.
 
 use rover_sim::closed_loop::{ClosedLoop, SimConfig};
-use rover_sim::course::{Course, ZoneKind};
+use rover_sim::course::Course;
 use rover_sim::stream::JsonLinesSink;
 use rover_sim::timeline::{Counters, Retention};
 use std::collections::BTreeMap;
@@ -128,15 +128,7 @@ fn parse_args() -> Result<Options, String> {
 /// the run: the memory check of `make test` covers one lap (restarts settle 2-3 % higher: see
 /// docs/reliability.md, "Restarts").
 fn course() -> Result<Course, String> {
-    let mut zones = Vec::new();
-    for _ in 0..60 {
-        zones.push((ZoneKind::Solid, 1.0));
-        zones.push((ZoneKind::Dune { height: 0.08 }, 0.12));
-        zones.push((ZoneKind::Tile, 1.2));
-        zones.push((ZoneKind::Obstacle { height: 0.05 }, 0.1));
-    }
-    zones.push((ZoneKind::Solid, 2.0));
-    Course::from_zones("long-run", &zones).map_err(|e| e.to_string())
+    Course::long_run(60).map_err(|e| e.to_string())
 }
 
 /// Resident memory (kB) and its peak, from /proc/self/status.

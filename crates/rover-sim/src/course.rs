@@ -518,6 +518,32 @@ impl Course {
         Course::from_zones(name, &[(kind, length)])
     }
 
+    /// The long run's course (`examples/long_run.rs`): `rounds` times solid ground (1 m), a
+    /// dune (8 cm high, 12 cm long), tiled floor (1.2 m) and an obstacle (5 cm high, 10 cm
+    /// long), then 2 m of solid ground; 2.42 m a round. Refused for 0 rounds.
+    ///
+    /// ```
+    /// let course = rover_sim::course::Course::long_run(60).unwrap();
+    /// assert_eq!(course.zones().len(), 4 * 60 + 1);
+    /// ```
+    pub fn long_run(rounds: usize) -> Result<Self> {
+        let round = [
+            (ZoneKind::Solid, 1.0),
+            (ZoneKind::Dune { height: 0.08 }, 0.12),
+            (ZoneKind::Tile, 1.2),
+            (ZoneKind::Obstacle { height: 0.05 }, 0.1),
+        ];
+        if rounds == 0 {
+            return Err(Error::Course {
+                course: "long-run".into(),
+                reason: "a course needs at least one round".into(),
+            });
+        }
+        let mut zones: Vec<_> = round.iter().copied().cycle().take(4 * rounds).collect();
+        zones.push((ZoneKind::Solid, 2.0));
+        Course::from_zones("long-run", &zones)
+    }
+
     /// A course from `(kind, length)` pairs with the kinds' default properties, the default rocks
     /// and the start at x = 0. Refused if there are no zones, or a length or height is not
     /// finite and positive.

@@ -21,15 +21,7 @@ const STALL_X: f64 = 42.18854;
 /// The long run's course (`examples/long_run.rs`, then of 40 rounds: the view from the stall is
 /// the same), the rover starting at the stall.
 fn config() -> SimConfig {
-    let mut zones = Vec::new();
-    for _ in 0..40 {
-        zones.push((ZoneKind::Solid, 1.0));
-        zones.push((ZoneKind::Dune { height: 0.08 }, 0.12));
-        zones.push((ZoneKind::Tile, 1.2));
-        zones.push((ZoneKind::Obstacle { height: 0.05 }, 0.1));
-    }
-    zones.push((ZoneKind::Solid, 2.0));
-    let mut course = Course::from_zones("long-run", &zones).unwrap();
+    let mut course = Course::long_run(40).unwrap();
     course.start_x = STALL_X;
     let mut c = SimConfig::new(course);
     c.seed = 1;

@@ -303,6 +303,21 @@ fn find(parent: &mut [u32], mut i: u32) -> u32 {
     }
 }
 
+/// Joins the tree of provisional label `label` to `root` (`NONE`: none yet) and returns the
+/// joined root: the smaller of the two roots, which takes the other's statistics.
+#[inline(always)]
+fn join(parent: &mut [u32], acc: &mut [Acc], root: u32, label: u32) -> u32 {
+    let rk = find(parent, label);
+    if root == NONE || rk == root {
+        return rk;
+    }
+    let (lo, hi) = (root.min(rk), root.max(rk));
+    parent[hi as usize] = lo;
+    let absorbed = acc[hi as usize];
+    acc[lo as usize].merge(&absorbed);
+    lo
+}
+
 /// Labels the 8-connected components of the nonzero pixels of `mask`, writing one [`Region`]
 /// per component into `out` (cleared first) with the mean of `intensity` over it. Regions
 /// smaller than `params.min_area` are dropped (`params.beta` is not used). When `labels` is
@@ -918,16 +933,7 @@ fn label_mask_impl(
                 let mut j = gi;
                 while let Some(&g) = groups.get(j).filter(|g| j < ge && g.x0 <= x1) {
                     if touches(top, above, (r0, r1), (g.x0 as usize, g.x1 as usize)) {
-                        let rk = find(parent, g.label);
-                        if root == NONE {
-                            root = rk;
-                        } else if rk != root {
-                            let (lo, hi) = (root.min(rk), root.max(rk));
-                            parent[hi as usize] = lo;
-                            let absorbed = acc[hi as usize];
-                            acc[lo as usize].merge(&absorbed);
-                            root = lo;
-                        }
+                        root = join(parent, acc, root, g.label);
                     }
                     j += 1;
                 }
@@ -1184,16 +1190,7 @@ pub(crate) fn label_runs(
             let mut k = i;
             while k < above.len() && above[k].x0 <= run.x1 {
                 if let Some(&l) = above_labels.get(k) {
-                    let rk = find(parent, l);
-                    if root == NONE {
-                        root = rk;
-                    } else if rk != root {
-                        let (lo, hi) = (root.min(rk), root.max(rk));
-                        parent[hi as usize] = lo;
-                        let absorbed = acc[hi as usize];
-                        acc[lo as usize].merge(&absorbed);
-                        root = lo;
-                    }
+                    root = join(parent, acc, root, l);
                 }
                 k += 1;
             }
