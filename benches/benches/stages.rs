@@ -58,6 +58,26 @@ struct Input {
     mask: GrayImage,
 }
 
+/// A `w` x `h` mask of sparse noise: each pixel set (255) with probability `percent` / 100,
+/// from a xorshift generator seeded with `seed` (`cc_noise{percent}_labels`: many small
+/// regions, most of them a single pixel).
+fn sparse_noise(w: usize, h: usize, seed: u64, percent: u64) -> GrayImage {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let data = (0..w * h)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            if (state >> 32) % 100 < percent {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    GrayImage::from_vec(w, h, data).expect("a nonzero size")
+}
+
 /// A group `stage` with one bench per size, `run(bencher, input)` timing the kernel.
 fn group(
     c: &mut Criterion,
@@ -169,6 +189,12 @@ fn bench_stages(c: &mut Criterion) {
         ("cc_noise50_labels", true, noise_mask),
         ("cc_checkerboard", false, |w, h, _| checkerboard(w, h)),
         ("cc_checkerboard_labels", true, |w, h, _| checkerboard(w, h)),
+        ("cc_noise2_labels", true, |w, h, seed| {
+            sparse_noise(w, h, seed, 2)
+        }),
+        ("cc_noise5_labels", true, |w, h, seed| {
+            sparse_noise(w, h, seed, 5)
+        }),
     ] {
         group(c, stage, &inputs, |b, i| {
             let mask = make(i.w, i.h, 7);

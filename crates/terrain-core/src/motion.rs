@@ -61,10 +61,12 @@
 //! # Ok::<(), terrain_core::Error>(())
 //! ```
 
+use core::cmp::Ordering;
+
 use crate::camera::CameraModel;
 use crate::error::{Error, Result};
 use crate::ground::GroundSignature;
-use crate::regions::{BBox, Region};
+use crate::regions::Region;
 
 /// The most landmarks a summary can keep ([`DetectorParams::max_landmarks`]).
 pub const MAX_LANDMARKS_LIMIT: usize = 64;
@@ -385,18 +387,20 @@ impl Verdict {
     }
 }
 
-/// One landmark as the history keeps it.
+/// One landmark as the history keeps it (32 bytes: two to a cache line).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct LandmarkSummary {
     centroid: (f64, f64),
     area: u64,
-    bbox: BBox,
+    /// The bottom row of its bounding box ([`BBox::y1`](crate::regions::BBox::y1)): where it
+    /// meets the ground.
+    bottom: u32,
 }
 
-/// One frame as the history keeps it; its landmarks live in a flat array beside it.
+/// One frame as the history keeps it; its timestamp and its landmarks live in flat arrays
+/// beside it (the reference search reads only the timestamps).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct Summary {
-    timestamp: f64,
     mean: f64,
     count: u64,
     horizon: Option<usize>,
@@ -413,12 +417,16 @@ pub struct ImmobilityDetector {
     camera: Option<CameraModel>,
     /// Ring of summaries; `slots[(head + i) % len]` for `i in 0..stored` oldest first.
     slots: Vec<Summary>,
+    /// The timestamps of `slots`, slot for slot (non-decreasing oldest first).
+    slot_times: Vec<f64>,
     /// `history_len * max_landmarks` landmark summaries, `max_landmarks` per slot.
     slot_landmarks: Vec<LandmarkSummary>,
     head: usize,
     stored: usize,
     /// The current frame's summary while it is judged.
     current: Summary,
+    /// The current frame's timestamp.
+    current_time: f64,
     /// Regions of the current frame ignored as faint.
     current_faint: usize,
     current_landmarks: Vec<LandmarkSummary>,
@@ -441,10 +449,12 @@ impl ImmobilityDetector {
             params,
             camera: None,
             slots: vec![Summary::default(); n],
+            slot_times: vec![0.0; n],
             slot_landmarks: vec![LandmarkSummary::default(); n * m],
             head: 0,
             stored: 0,
             current: Summary::default(),
+            current_time: 0.0,
             current_faint: 0,
             current_landmarks: vec![LandmarkSummary::default(); m],
             pairs: Vec::with_capacity(m * m),
@@ -568,12 +578,12 @@ impl ImmobilityDetector {
             self.current_landmarks[pos] = LandmarkSummary {
                 centroid: region.centroid,
                 area: region.area,
-                bbox: region.bbox,
+                bottom: region.bbox.y1,
             };
             n = end;
         }
+        self.current_time = features.timestamp;
         self.current = Summary {
-            timestamp: features.timestamp,
             mean: features.signature.mean,
             count: features.signature.count,
             horizon: features.horizon,
@@ -583,12 +593,26 @@ impl ImmobilityDetector {
     }
 
     /// The ring slot of the newest summary at least `tau` older than `t`.
+    ///
+    /// The stored timestamps do not decrease oldest to newest, and `t - s >= tau` is monotone
+    /// in `s` (rounding is monotone), so the summaries old enough are a prefix of the ring: a
+    /// binary search finds its end in a few reads of the compact timestamp array.
     fn reference_slot(&self, t: f64) -> Option<usize> {
-        let len = self.slots.len();
-        (0..self.stored)
-            .rev()
-            .map(|i| (self.head + i) % len)
-            .find(|&slot| t - self.slots[slot].timestamp >= self.params.tau)
+        let len = self.slot_times.len();
+        let slot = |i: usize| {
+            let s = self.head + i;
+            if s >= len { s - len } else { s }
+        };
+        let (mut lo, mut hi) = (0, self.stored);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if t - self.slot_times[slot(mid)] >= self.params.tau {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo.checked_sub(1).map(slot)
     }
 
     fn store_current(&mut self) {
@@ -604,6 +628,7 @@ impl ImmobilityDetector {
             s
         };
         self.slots[slot] = self.current;
+        self.slot_times[slot] = self.current_time;
         let n = self.current.landmarks;
         self.slot_landmarks[slot * m..slot * m + n].copy_from_slice(&self.current_landmarks[..n]);
     }
@@ -613,7 +638,7 @@ impl ImmobilityDetector {
         let reference = self.slots[slot];
         let current = self.current;
         let mut ev = Evidence {
-            reference_age: Some(current.timestamp - reference.timestamp),
+            reference_age: Some(self.current_time - self.slot_times[slot]),
             landmarks_current: current.landmarks,
             landmarks_reference: reference.landmarks,
             landmarks_faint: self.current_faint,
@@ -674,7 +699,7 @@ impl ImmobilityDetector {
         };
         Verdict {
             kind,
-            timestamp: current.timestamp,
+            timestamp: self.current_time,
             evidence: ev,
             unknown_reason,
         }
@@ -701,8 +726,14 @@ fn validate_features(features: &FrameFeatures<'_>) -> Result<()> {
 }
 
 /// Greedy one-to-one matching, closest pair first, among pairs within the match radius and of
-/// similar area. Fills the motion buffers (pixels, and metres with a camera) of the matched pairs
-/// and returns how many there are.
+/// similar area. Fills the motion buffers (pixels, and metres with a camera) of the matched pairs,
+/// in the order they matched, and returns how many there are.
+///
+/// Closest first means in the order of `(distance, current index, reference index)`, a total
+/// order (no two pairs share both indices). The greedy pass over the sorted pairs accepts a pair
+/// when neither of its landmarks is taken yet; here each round picks the least pair of those
+/// still free instead, which is the same pair (every pair before it in sorted order has a taken
+/// landmark, and stays so). No sort: `O(pairs * matched)` comparisons, and little code.
 fn match_landmarks(
     current: &[LandmarkSummary],
     reference: &[LandmarkSummary],
@@ -715,8 +746,17 @@ fn match_landmarks(
     pairs.clear();
     motions_px.clear();
     motions_m.clear();
+    // A pair with `|dx|` or `|dy|` above this has `hypot(dx, dy) >= max(|dx|, |dy|)` (to within
+    // hypot's error, under 1e-15 relative) `> match_radius_px`: it is skipped without `hypot`,
+    // as the radius test would skip it.
+    let box_half = p.match_radius_px * (1.0 + 1e-12);
     for (i, a) in current.iter().enumerate() {
         for (j, b) in reference.iter().enumerate() {
+            // The cheapest test first (the tests only filter: their order changes nothing).
+            let (dx, dy) = (a.centroid.0 - b.centroid.0, a.centroid.1 - b.centroid.1);
+            if dx.abs() > box_half || dy.abs() > box_half {
+                continue;
+            }
             let (small, large) = (a.area.min(b.area), a.area.max(b.area));
             // Both areas are >= 1 unless min_landmark_area is 0; a 0/0 pair is similar.
             let ratio = if large == 0 {
@@ -727,23 +767,35 @@ fn match_landmarks(
             if ratio < p.min_area_ratio {
                 continue;
             }
-            let d = (a.centroid.0 - b.centroid.0).hypot(a.centroid.1 - b.centroid.1);
+            let d = dx.hypot(dy);
             if d <= p.match_radius_px {
                 // Indices fit in u8: max_landmarks <= 64.
                 pairs.push((d, i as u8, j as u8));
             }
         }
     }
-    pairs.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let before = |x: &(f64, u8, u8), y: &(f64, u8, u8)| {
+        x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)) == Ordering::Less
+    };
     let (mut used_cur, mut used_ref) = (0u64, 0u64);
     let mut matched = 0;
-    for &(d, i, j) in pairs.iter() {
-        let (bi, bj) = (1u64 << i, 1u64 << j);
-        if used_cur & bi != 0 || used_ref & bj != 0 {
-            continue;
+    loop {
+        // Drop the pairs with a taken landmark; pick the least of the others.
+        let mut best: Option<(f64, u8, u8)> = None;
+        let mut k = 0;
+        while let Some(&pair) = pairs.get(k) {
+            if used_cur & (1u64 << pair.1) != 0 || used_ref & (1u64 << pair.2) != 0 {
+                pairs.swap_remove(k);
+                continue;
+            }
+            if best.is_none_or(|b| before(&pair, &b)) {
+                best = Some(pair);
+            }
+            k += 1;
         }
-        used_cur |= bi;
-        used_ref |= bj;
+        let Some((d, i, j)) = best else { break };
+        used_cur |= 1u64 << i;
+        used_ref |= 1u64 << j;
         matched += 1;
         motions_px.push(d);
         if let (Some(cam), Some(a), Some(b)) =
@@ -758,16 +810,215 @@ fn match_landmarks(
 
 /// Where a landmark meets the ground: the bottom row of its box, under its centroid.
 fn foot(l: &LandmarkSummary) -> (f64, f64) {
-    (l.centroid.0, l.bbox.y1 as f64)
+    (l.centroid.0, f64::from(l.bottom))
+}
+
+/// Sorts by [`f64::total_cmp`] (insertion sort: at most 64 values here, and a few lines of code
+/// where the library's sort brings kilobytes). Values equal under `total_cmp` have the same
+/// bits, so the result is the library sort's.
+fn sort_small(values: &mut [f64]) {
+    for k in 1..values.len() {
+        let mut j = k;
+        while j > 0 && values[j - 1].total_cmp(&values[j]) == Ordering::Greater {
+            values.swap(j - 1, j);
+            j -= 1;
+        }
+    }
 }
 
 /// The median (mean of the two middle values for an even count); sorts `values` in place.
 fn median(values: &mut [f64]) -> Option<f64> {
-    values.sort_unstable_by(f64::total_cmp);
+    sort_small(values);
     let n = values.len();
     match n {
         0 => None,
         _ if n % 2 == 1 => values.get(n / 2).copied(),
         _ => Some((values.get(n / 2 - 1)? + values.get(n / 2)?) / 2.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (xorshift64*), so the tests need no dependency.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+    }
+
+    /// The matching as it was: every candidate through `hypot`, a library sort, one greedy pass.
+    fn match_reference(
+        current: &[LandmarkSummary],
+        reference: &[LandmarkSummary],
+        p: &DetectorParams,
+    ) -> Vec<(f64, u8, u8)> {
+        let mut pairs = Vec::new();
+        for (i, a) in current.iter().enumerate() {
+            for (j, b) in reference.iter().enumerate() {
+                let (small, large) = (a.area.min(b.area), a.area.max(b.area));
+                let ratio = if large == 0 {
+                    1.0
+                } else {
+                    small as f64 / large as f64
+                };
+                if ratio < p.min_area_ratio {
+                    continue;
+                }
+                let d = (a.centroid.0 - b.centroid.0).hypot(a.centroid.1 - b.centroid.1);
+                if d <= p.match_radius_px {
+                    pairs.push((d, i as u8, j as u8));
+                }
+            }
+        }
+        pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        let (mut used_cur, mut used_ref) = (0u64, 0u64);
+        let mut accepted = Vec::new();
+        for (d, i, j) in pairs {
+            if used_cur & (1 << i) != 0 || used_ref & (1 << j) != 0 {
+                continue;
+            }
+            used_cur |= 1 << i;
+            used_ref |= 1 << j;
+            accepted.push((d, i, j));
+        }
+        accepted
+    }
+
+    /// Landmarks on a grid of quarter pixels in a small field, so that distances tie exactly
+    /// (3-4-5 triangles, mirrored offsets) and land exactly on the match radius.
+    fn landmarks(rng: &mut Rng, n: usize) -> Vec<LandmarkSummary> {
+        (0..n)
+            .map(|_| LandmarkSummary {
+                centroid: (rng.below(160) as f64 * 0.25, rng.below(120) as f64 * 0.25),
+                area: 10 + rng.below(30),
+                bottom: rng.below(150) as u32,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn selection_matching_equals_sorted_greedy_matching() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut checked_pairs = 0;
+        for round in 0..3000 {
+            let n_cur = rng.below(17) as usize;
+            let n_ref = rng.below(17) as usize;
+            let cur = landmarks(&mut rng, n_cur);
+            let reference = landmarks(&mut rng, n_ref);
+            let p = DetectorParams {
+                match_radius_px: [12.0, 5.0, 1.0, 0.25, 40.0][round % 5],
+                min_area_ratio: [0.5, 0.0, 0.9][round % 3],
+                ..DetectorParams::default()
+            };
+            let expected = match_reference(&cur, &reference, &p);
+            let (mut pairs, mut px, mut m) = (Vec::new(), Vec::new(), Vec::new());
+            let matched = match_landmarks(&cur, &reference, &p, None, &mut pairs, &mut px, &mut m);
+            assert_eq!(matched, expected.len(), "round {round}");
+            let expected_px: Vec<u64> = expected.iter().map(|e| e.0.to_bits()).collect();
+            let got_px: Vec<u64> = px.iter().map(|d| d.to_bits()).collect();
+            assert_eq!(got_px, expected_px, "round {round}");
+            assert!(m.is_empty());
+            checked_pairs += matched;
+        }
+        // The inputs do produce matches (and so exercise the selection).
+        assert!(checked_pairs > 3000, "{checked_pairs}");
+    }
+
+    #[test]
+    fn selection_matching_picks_ties_by_index() {
+        // Both current landmarks are 5 px from both reference landmarks: the pairs tie on the
+        // distance and go by (current, reference) index.
+        let at = |x, y| LandmarkSummary {
+            centroid: (x, y),
+            area: 20,
+            bottom: 0,
+        };
+        let cur = [at(0.0, 0.0), at(6.0, 8.0)];
+        let reference = [at(3.0, 4.0), at(3.0, 4.0)];
+        let p = DetectorParams::default();
+        let (mut pairs, mut px, mut m) = (Vec::new(), Vec::new(), Vec::new());
+        assert_eq!(
+            match_landmarks(&cur, &reference, &p, None, &mut pairs, &mut px, &mut m),
+            2
+        );
+        assert_eq!(px, [5.0, 5.0]);
+        assert_eq!(
+            match_reference(&cur, &reference, &p),
+            [(5.0, 0, 0), (5.0, 1, 1)]
+        );
+    }
+
+    #[test]
+    fn insertion_sort_equals_library_sort() {
+        let mut rng = Rng(12345);
+        let specials = [0.0, -0.0, 1.0, -1.0, f64::INFINITY, 0.5, 2.5];
+        for _ in 0..2000 {
+            let n = rng.below(65) as usize;
+            let values: Vec<f64> = (0..n)
+                .map(|_| match rng.below(3) {
+                    0 => specials[rng.below(specials.len() as u64) as usize],
+                    1 => rng.below(8) as f64 * 0.5,
+                    _ => f64::from_bits(0x3ff0_0000_0000_0000 | (rng.next() >> 12)),
+                })
+                .collect();
+            let mut expected = values.clone();
+            expected.sort_by(f64::total_cmp);
+            let mut got = values;
+            sort_small(&mut got);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&expected));
+        }
+        assert_eq!(median(&mut [3.0, 1.0, 2.0, 10.0]), Some(2.5));
+        assert_eq!(median(&mut []), None);
+    }
+
+    #[test]
+    fn binary_reference_search_equals_the_newest_first_scan() {
+        let mut rng = Rng(777);
+        for round in 0..300 {
+            let params = DetectorParams {
+                tau: [5.0, 0.3, 1.0][round % 3],
+                history_len: [2, 3, 8, 64][round % 4],
+                ..DetectorParams::default()
+            };
+            let mut d = ImmobilityDetector::new(params).unwrap();
+            let mut t = 0.0;
+            for _ in 0..200 {
+                // Steps of 0 to 0.3 s in quarters of 0.1, so timestamps repeat and ages land
+                // exactly on tau.
+                t += rng.below(4) as f64 * 0.1;
+                if rng.below(50) == 0 {
+                    d.reset();
+                }
+                let len = d.slots.len();
+                let expected = (0..d.stored)
+                    .rev()
+                    .map(|i| (d.head + i) % len)
+                    .find(|&slot| t - d.slot_times[slot] >= params.tau);
+                assert_eq!(d.reference_slot(t), expected);
+                let features = FrameFeatures {
+                    timestamp: t,
+                    signature: GroundSignature {
+                        mean: 100.0,
+                        std: 1.0,
+                        count: 10,
+                    },
+                    horizon: Some(10),
+                    landmarks: &[],
+                };
+                d.update(&features).unwrap();
+            }
+        }
     }
 }

@@ -971,26 +971,27 @@ fn label_mask_impl(
     }
     final_labels(parent, acc, min_area, label_of, out);
     if let Some(labels) = labels {
-        // Every pixel written once, row after row: the band runs' labels where their row's
-        // bits are set, 0 elsewhere (no clearing pass first, no relabelling pass after: the
-        // final label of each band run is looked up once, for both rows of its band).
+        // Band after band, both rows in one pass: the band runs' labels where their row's
+        // bits are set, 0 elsewhere (no relabelling pass after: the final label of each band
+        // run is looked up once, and each segment painted once, for both rows of its band).
         let mut gi = 0;
+        let nw = nw.max(1);
         labels.repaint(|data| {
-            for (row, bits) in row_words.chunks_exact(nw.max(1)).enumerate() {
-                if row % 2 == 0 {
-                    segs.clear();
-                    while let Some(g) = groups.get(gi).filter(|g| g.y as usize == row / 2) {
-                        let label = label_of.get(g.label as usize).copied().unwrap_or(0);
-                        // Neighbours of one label make one segment (the bits between band runs
-                        // are 0): dense noise is mostly one region, painted in long blocks.
-                        match segs.last_mut() {
-                            Some(last) if last.2 == label => last.1 = g.x1,
-                            _ => segs.push((g.x0, g.x1, label)),
-                        }
-                        gi += 1;
+            for (band, rows) in row_words.chunks(2 * nw).enumerate() {
+                segs.clear();
+                while let Some(g) = groups.get(gi).filter(|g| g.y as usize == band) {
+                    let label = label_of.get(g.label as usize).copied().unwrap_or(0);
+                    // Neighbours of one label make one segment (the bits between band runs
+                    // are 0): dense noise is mostly one region, painted in long blocks.
+                    match segs.last_mut() {
+                        Some(last) if last.2 == label => last.1 = g.x1,
+                        _ => segs.push((g.x0, g.x1, label)),
                     }
+                    gi += 1;
                 }
-                kernels.paint_row(data, w, bits, segs);
+                let (top, bottom) = rows.split_at(nw.min(rows.len()));
+                let bottom = (!bottom.is_empty()).then_some(bottom);
+                kernels.paint_band(data, w, top, bottom, segs);
             }
         });
     }

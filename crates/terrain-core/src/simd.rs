@@ -288,28 +288,31 @@ impl Kernels {
         }
     }
 
-    /// Appends one label row of `width` pixels to `dst`: pixel `x` gets `label` where a
-    /// segment `(x0, x1, label)` of `segs` covers it (`x0 <= x < x1`) and bit `x` of the row
-    /// bitmask `bits` is set, 0 elsewhere (bits past `bits` count as 0). The segments must be
-    /// left to right without overlapping; a part of one that overlaps the one before, or lies
-    /// past `width`, is ignored. Every pixel is written once, zeros included, so the label
-    /// buffer needs no clearing pass first.
+    /// Appends the label rows of one band to `dst` in one pass over `segs`: the row of
+    /// bitmask `top`, then (when `bottom` is given) the row of bitmask `bottom`, `width`
+    /// pixels each. Pixel `x` of a row gets `label` where a segment `(x0, x1, label)` covers
+    /// it (`x0 <= x < x1`) and bit `x` of the row's bitmask is set, 0 elsewhere (bits past a
+    /// bitmask count as 0). The segments must be left to right without overlapping; a part
+    /// of one that overlaps the one before, or lies past `width`, is ignored. Every pixel is
+    /// written, zeros included, so the label buffer needs no clearing pass first; both rows
+    /// share the segments, so each is read, clipped and broadcast once for both.
     #[inline]
-    pub(crate) fn paint_row(
+    pub(crate) fn paint_band(
         &self,
         dst: &mut Vec<u32>,
         width: usize,
-        bits: &[u64],
+        top: &[u64],
+        bottom: Option<&[u64]>,
         segs: &[(u32, u32, u32)],
     ) {
         match self.level {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the level was checked to be supported by this CPU when it was resolved.
-            Dispatch::Avx512 => unsafe { x86::paint_row_avx512(dst, width, bits, segs) },
+            Dispatch::Avx512 => unsafe { x86::paint_band_avx512(dst, width, top, bottom, segs) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
-            Dispatch::Avx2 => unsafe { x86::paint_row_avx2(dst, width, bits, segs) },
-            _ => scalar::paint_row(dst, width, bits, segs),
+            Dispatch::Avx2 => unsafe { x86::paint_band_avx2(dst, width, top, bottom, segs) },
+            _ => scalar::paint_band(dst, width, top, bottom, segs),
         }
     }
 
@@ -515,29 +518,39 @@ mod scalar {
         s as u64
     }
 
-    /// [`super::Kernels::paint_row`], pixel by pixel.
-    pub(super) fn paint_row(
+    /// [`super::Kernels::paint_band`], pixel by pixel: the band's rows zeroed, then each
+    /// segment's columns of both rows written in one pass.
+    pub(super) fn paint_band(
         dst: &mut Vec<u32>,
         width: usize,
-        bits: &[u64],
+        top: &[u64],
+        bottom: Option<&[u64]>,
         segs: &[(u32, u32, u32)],
     ) {
         let start = dst.len();
-        dst.reserve(width);
+        let rows = if bottom.is_some() { 2 } else { 1 };
+        dst.resize(start + rows * width, 0);
+        let Some(band) = dst.get_mut(start..) else {
+            return;
+        };
+        let (top_row, bottom_row) = band.split_at_mut(width);
+        let bit = |bits: &[u64], x: usize| bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
         let mut x = 0;
         for &(x0, x1, label) in segs {
             let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
             if x0 >= x1 {
                 continue;
             }
-            dst.resize(start + x0, 0);
-            dst.extend((x0..x1).map(|x| {
-                let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
-                label & 0u32.wrapping_sub(bit as u32)
-            }));
+            for c in x0..x1 {
+                if let Some(p) = top_row.get_mut(c) {
+                    *p = label & 0u32.wrapping_sub(bit(top, c) as u32);
+                }
+                if let (Some(p), Some(b)) = (bottom_row.get_mut(c), bottom) {
+                    *p = label & 0u32.wrapping_sub(bit(b, c) as u32);
+                }
+            }
             x = x1;
         }
-        dst.resize(start + width, 0);
     }
 
     /// Eight pixels per `u64` (SWAR): the interval test `p - lo > span` (wrapping) of each
@@ -657,12 +670,14 @@ mod scalar {
 // workspace's `rust-version` says 1.85; the toolchain in use is 1.95).
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    //! AVX2 and AVX-512 kernels. Each is `unsafe` only because it needs its target features;
-    //! loads stay inside the slices (full chunks, then a masked or scalar tail).
+    //! AVX2 and AVX-512 kernels. Each is `unsafe` only because it needs its target features
+    //! (and [`paint_band_avx2`] sets the length of the label rows it wrote in full); loads
+    //! stay inside the slices (full chunks, then a masked or scalar tail).
     use super::{scalar, words_for};
     use crate::frame::GrayView;
     use crate::ground::IntensitySet;
     use std::arch::x86_64::*;
+    use std::mem::MaybeUninit;
     use std::ops::Range;
 
     /// Rows are summed in blocks short enough for 32-bit lanes of squares not to overflow.
@@ -815,34 +830,6 @@ mod x86 {
         }
     }
 
-    /// [`super::Kernels::paint_row`] with the AVX-512 masked label fills of
-    /// [`paint_avx512`] over a row first zeroed in cache.
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt,bmi1")]
-    pub(super) unsafe fn paint_row_avx512(
-        dst: &mut Vec<u32>,
-        width: usize,
-        bits: &[u64],
-        segs: &[(u32, u32, u32)],
-    ) {
-        let start = dst.len();
-        dst.resize(start + width, 0);
-        let Some(row) = dst.get_mut(start..) else {
-            return;
-        };
-        let x_max = width.min(bits.len() * 64);
-        let mut x = 0;
-        for &(x0, x1, label) in segs {
-            let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(x_max));
-            if x0 >= x1 {
-                continue;
-            }
-            // SAFETY: AVX-512 F, BW, VL are enabled here; `x0 < x1 <= width = row.len()` and
-            // `x1 <= 64 * bits.len()`.
-            unsafe { paint_avx512(row, bits, x0, x1, label) };
-            x = x1;
-        }
-    }
-
     /// The 32 bits of the row bitmask `bits` from column `x` on (0 past its end).
     #[inline(always)]
     fn bits32(bits: &[u64], x: usize) -> u32 {
@@ -865,100 +852,157 @@ mod x86 {
         unsafe { std::mem::transmute::<__m256i, [u32; 8]>(_mm256_and_si256(on, label)) }
     }
 
-    /// [`super::Kernels::paint_row`] eight pixels per store: each segment is painted from
-    /// its first column in whole blocks of eight, the last block cut back to the segment's
-    /// end (the next segment or the zeros after it are appended from there); a short gap
-    /// before a segment is painted with it (its bits are 0), a long one filled with zeros;
-    /// under eight columns from the row's end, pixel by pixel. Safe code apart from the intrinsics.
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn paint_row_avx2(
+    /// [`super::Kernels::paint_band`] with the masked label fills of [`paint_avx512`], both
+    /// rows of each segment in turn, over the band's rows first zeroed in cache.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,popcnt,bmi1")]
+    pub(super) unsafe fn paint_band_avx512(
         dst: &mut Vec<u32>,
         width: usize,
-        bits: &[u64],
+        top: &[u64],
+        bottom: Option<&[u64]>,
         segs: &[(u32, u32, u32)],
     ) {
         let start = dst.len();
-        // Blocks never pass the row's end (a scalar tail does the last columns), so the row
-        // is all the room needed: no reallocation inside it.
-        dst.reserve(width);
-        let sel = [
-            _mm256_setr_epi32(
-                1 << 0,
-                1 << 1,
-                1 << 2,
-                1 << 3,
-                1 << 4,
-                1 << 5,
-                1 << 6,
-                1 << 7,
-            ),
-            _mm256_setr_epi32(
-                1 << 8,
-                1 << 9,
-                1 << 10,
-                1 << 11,
-                1 << 12,
-                1 << 13,
-                1 << 14,
-                1 << 15,
-            ),
-            _mm256_setr_epi32(
-                1 << 16,
-                1 << 17,
-                1 << 18,
-                1 << 19,
-                1 << 20,
-                1 << 21,
-                1 << 22,
-                1 << 23,
-            ),
-            _mm256_setr_epi32(
-                1 << 24,
-                1 << 25,
-                1 << 26,
-                1 << 27,
-                1 << 28,
-                1 << 29,
-                1 << 30,
-                1 << 31,
-            ),
-        ];
+        let rows = if bottom.is_some() { 2 } else { 1 };
+        dst.resize(start + rows * width, 0);
+        let Some(band) = dst.get_mut(start..) else {
+            return;
+        };
+        let (top_row, bottom_row) = band.split_at_mut(width);
+        let bottom = bottom.unwrap_or(&[]);
+        let (top_max, bottom_max) = (width.min(top.len() * 64), width.min(bottom.len() * 64));
         let mut x = 0;
         for &(x0, x1, label) in segs {
             let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
             if x0 >= x1 {
                 continue;
             }
-            // A short gap is painted with the segment, its bits masked off; a long one is
-            // zeros. (`x0 - c < 32` from here on.)
-            let mut c = x;
-            if x0 >= x + 32 {
-                dst.resize(start + x0, 0);
+            if x0 < x1.min(top_max) {
+                // SAFETY: AVX-512 F, BW, VL are enabled here; `x0 < x1 <= width =
+                // top_row.len()` and `x1 <= 64 * top.len()`.
+                unsafe { paint_avx512(top_row, top, x0, x1.min(top_max), label) };
+            }
+            if x0 < x1.min(bottom_max) {
+                // SAFETY: as above, with `bottom_row.len() = width` (the bottom row exists
+                // when `bottom` is not empty) and `x1 <= 64 * bottom.len()`.
+                unsafe { paint_avx512(bottom_row, bottom, x0, x1.min(bottom_max), label) };
+            }
+            x = x1;
+        }
+    }
+
+    /// Eight lanes of `label` or 0 from the bits `b` of eight columns (bit `i` for lane `i`).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lanes8_of(b: u32, sel: __m256i, label: __m256i) -> [u32; 8] {
+        lanes8(_mm256_set1_epi32(b as i32), sel, label)
+    }
+
+    /// [`super::Kernels::paint_band`] eight pixels per store, both rows of a segment in one
+    /// pass, into the spare capacity of `dst` (no zeroing pass first): each segment is
+    /// painted from its first column in blocks of eight of both rows, the lanes from the
+    /// segment's end on masked to 0 (a later segment paints over them: the segments come left
+    /// to right), whole blocks of 32 inside a long segment, under eight columns from the row's
+    /// end pixel by pixel; the columns no block reached are filled with zeros.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn paint_band_avx2(
+        dst: &mut Vec<u32>,
+        width: usize,
+        top: &[u64],
+        bottom: Option<&[u64]>,
+        segs: &[(u32, u32, u32)],
+    ) {
+        let start = dst.len();
+        let n = if bottom.is_some() { 2 * width } else { width };
+        dst.reserve(n);
+        let Some(band) = dst.spare_capacity_mut().get_mut(..n) else {
+            return;
+        };
+        let (top_row, bottom_row) = band.split_at_mut(width);
+        // A missing bottom row has no bits and no pixels: nothing is written to it.
+        let bottom = bottom.unwrap_or(&[]);
+        let sel0 = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+        let sel = [
+            sel0,
+            _mm256_slli_epi32::<8>(sel0),
+            _mm256_slli_epi32::<16>(sel0),
+            _mm256_slli_epi32::<24>(sel0),
+        ];
+        let put = |row: &mut [MaybeUninit<u32>], c: usize, lanes: [u32; 8]| {
+            if let Some(d) = row.get_mut(c..c + 8) {
+                d.copy_from_slice(&lanes.map(MaybeUninit::new));
+            }
+        };
+        let zeros = |row: &mut [MaybeUninit<u32>], from: usize, to: usize| {
+            if let Some(d) = row.get_mut(from..to) {
+                d.fill(MaybeUninit::new(0));
+            }
+        };
+        // Columns `..done` of both rows are written; every write below starts at or before
+        // `done`, so the written columns stay one prefix of the row.
+        let mut done = 0;
+        let mut x = 0;
+        for &(x0, x1, label) in segs {
+            let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
+            if x0 >= x1 {
+                continue;
+            }
+            // A short gap before the segment is painted with it, its bits masked off; a long
+            // one is zeros. (`x0 - c < 32` from here on.)
+            let mut c = x0.min(done);
+            if x0 >= done + 32 {
+                zeros(top_row, done, x0);
+                zeros(bottom_row, done, x0);
                 c = x0;
             }
-            let from = |c: usize| bits32(bits, c) & (u32::MAX << (x0.saturating_sub(c) & 31));
+            let from =
+                |bits: &[u64], c: usize| bits32(bits, c) & (u32::MAX << (x0.saturating_sub(c)));
             let v = _mm256_set1_epi32(label as i32);
-            while c + 16 < x1 && c + 32 <= width {
-                let b = _mm256_set1_epi32(from(c) as i32);
-                dst.extend_from_slice(&lanes8(b, sel[0], v));
-                dst.extend_from_slice(&lanes8(b, sel[1], v));
-                dst.extend_from_slice(&lanes8(b, sel[2], v));
-                dst.extend_from_slice(&lanes8(b, sel[3], v));
+            // Whole blocks of 32 columns inside the segment.
+            while c + 32 <= x1 {
+                let (bt, bb) = (
+                    _mm256_set1_epi32(from(top, c) as i32),
+                    _mm256_set1_epi32(from(bottom, c) as i32),
+                );
+                for (i, &s) in sel.iter().enumerate() {
+                    put(top_row, c + 8 * i, lanes8(bt, s, v));
+                    put(bottom_row, c + 8 * i, lanes8(bb, s, v));
+                }
                 c += 32;
             }
+            // Blocks of eight up to the segment's end, the lanes past it 0.
             while c < x1 && c + 8 <= width {
-                let b = _mm256_set1_epi32(from(c) as i32);
-                dst.extend_from_slice(&lanes8(b, sel[0], v));
+                let keep = if x1 - c >= 32 {
+                    u32::MAX
+                } else {
+                    (1u32 << (x1 - c)) - 1
+                };
+                put(top_row, c, lanes8_of(from(top, c) & keep, sel0, v));
+                put(bottom_row, c, lanes8_of(from(bottom, c) & keep, sel0, v));
                 c += 8;
             }
             if c < x1 {
-                let tail = from(c);
-                dst.extend((0..x1 - c).map(|i| label & 0u32.wrapping_sub((tail >> i) & 1)));
+                let (tt, tb) = (from(top, c), from(bottom, c));
+                for i in 0..x1 - c {
+                    if let Some(p) = top_row.get_mut(c + i) {
+                        p.write(label & 0u32.wrapping_sub((tt >> i) & 1));
+                    }
+                    if let Some(p) = bottom_row.get_mut(c + i) {
+                        p.write(label & 0u32.wrapping_sub((tb >> i) & 1));
+                    }
+                }
             }
-            dst.truncate(start + x1);
+            done = done.max(c.max(x1));
             x = x1;
         }
-        dst.resize(start + width, 0);
+        zeros(top_row, done, width);
+        zeros(bottom_row, done, width);
+        // SAFETY: `n <= dst.capacity() - start` (reserved above), and every column `..width`
+        // of each of the band's rows (`..n` of the spare capacity) was written: the writes
+        // cover `..done` with no hole (each segment's start the gap was zeroed or `done`),
+        // every block and the tail end at most at `width` (so no write was dropped), and the
+        // zeros cover `done..width`.
+        unsafe { dst.set_len(start + n) };
     }
 
     /// `bits` must select only bytes inside `pixels` (the masked load reads no others).
@@ -1501,25 +1545,53 @@ mod tests {
         }
     }
 
-    /// Label rows painted from a bitmask and segments, at every level, equal the definition:
-    /// widths around the 8- and 32-pixel blocks and the words, segments of every length
-    /// (touching, apart, overlapping, past the row, empty), labels with every bit pattern,
-    /// appended after an existing row that must stay untouched.
+    /// The label row of bitmask `bits` painted from `segs`, pixel by pixel from the
+    /// definition of [`Kernels::paint_band`].
+    fn painted(w: usize, bits: &[u64], segs: &[(u32, u32, u32)]) -> Vec<u32> {
+        let mut want = vec![0u32; w];
+        let mut done = 0usize;
+        for &(x0, x1, label) in segs {
+            let (x0, x1) = ((x0 as usize).max(done), (x1 as usize).min(w));
+            if x0 >= x1 {
+                continue;
+            }
+            for (x, v) in want.iter_mut().enumerate().take(x1).skip(x0) {
+                let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
+                if bit == 1 {
+                    *v = label;
+                }
+            }
+            done = x1;
+        }
+        want
+    }
+
+    /// Bands of label rows painted from two bitmasks and segments, at every level, equal the
+    /// definition row by row: widths around the 8- and 32-pixel blocks and the words (odd
+    /// ones included), segments of every length (touching, apart by short and long gaps,
+    /// overlapping, past the row, empty), labels with every bit pattern, bitmasks cut short,
+    /// a band of one row (the last of an odd height), appended after an existing row that
+    /// must stay untouched, over spare capacity holding stale values.
     #[test]
-    fn paint_row_matches_the_definition() {
+    fn paint_band_matches_the_definition() {
         let mut widths: Vec<usize> = (1..=80).collect();
-        widths.extend([95, 96, 97, 127, 128, 129, 200, 640]);
+        widths.extend([95, 96, 97, 127, 128, 129, 200, 641]);
+        let word_rows = |n: usize, seed: u64| -> Vec<u64> {
+            bytes(n * 8, seed, &[0, 255, 0x55, 0xAA])
+                .chunks_exact(8)
+                .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+                .collect()
+        };
         for &w in &widths {
             let nw = words_for(w);
             for seed in 0..12u64 {
-                let b = bytes(nw * 8, seed * 1000 + w as u64, &[0, 255, 0x55, 0xAA]);
-                let mut bits: Vec<u64> = b
-                    .chunks_exact(8)
-                    .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
-                    .collect();
-                if seed % 3 == 0 {
+                let mut top = word_rows(nw, seed * 1000 + w as u64);
+                let mut bottom = word_rows(nw, seed * 1000 + w as u64 + 555);
+                match seed % 4 {
                     // A short bitmask: the missing columns count as 0.
-                    bits.truncate(nw / 2);
+                    0 => top.truncate(nw / 2),
+                    1 => bottom.truncate(nw / 2),
+                    _ => {}
                 }
                 // Segments cut at random points (some of them empty, overlapping or past the
                 // row), with labels of every size.
@@ -1542,29 +1614,26 @@ mod tests {
                     segs.push((x0 as u32, (x0 + len) as u32, label));
                     x = x0 + len;
                 }
-                let mut want = vec![0u32; w];
-                let mut done = 0usize;
-                for &(x0, x1, label) in &segs {
-                    let (x0, x1) = ((x0 as usize).max(done), (x1 as usize).min(w));
-                    if x0 >= x1 {
-                        continue;
-                    }
-                    for (x, v) in want.iter_mut().enumerate().take(x1).skip(x0) {
-                        let bit = bits.get(x / 64).map_or(0, |&m| (m >> (x % 64)) & 1);
-                        if bit == 1 {
-                            *v = label;
-                        }
-                    }
-                    done = x1;
-                }
+                let (want_top, want_bottom) = (painted(w, &top, &segs), painted(w, &bottom, &segs));
                 for k in levels() {
-                    let mut got = vec![9u32; 5];
-                    k.paint_row(&mut got, w, &bits, &segs);
-                    assert_eq!(got[..5], [9; 5], "{:?} w {w} seed {seed}", k.level());
-                    assert_eq!(got[5..], want[..], "{:?} w {w} seed {seed}", k.level());
+                    let at = format!("{:?} w {w} seed {seed}", k.level());
+                    // Stale values in the spare capacity must all be overwritten.
+                    let mut got = vec![7u32; 5 + 2 * w + 3];
+                    got.truncate(5);
+                    got.iter_mut().for_each(|p| *p = 9);
+                    k.paint_band(&mut got, w, &top, Some(&bottom), &segs);
+                    assert_eq!(got.len(), 5 + 2 * w, "{at}");
+                    assert_eq!(got[..5], [9; 5], "{at}");
+                    assert_eq!(got[5..5 + w], want_top[..], "{at} top");
+                    assert_eq!(got[5 + w..], want_bottom[..], "{at} bottom");
+                    // The last band of an odd height: one row only.
+                    let mut one = vec![7u32; 2 * w];
+                    one.clear();
+                    k.paint_band(&mut one, w, &top, None, &segs);
+                    assert_eq!(one, want_top, "{at} one row");
                     let mut none = Vec::new();
-                    k.paint_row(&mut none, w, &bits, &[]);
-                    assert_eq!(none, vec![0; w], "{:?} w {w}", k.level());
+                    k.paint_band(&mut none, w, &top, Some(&bottom), &[]);
+                    assert_eq!(none, vec![0; 2 * w], "{at} no segments");
                 }
             }
         }

@@ -199,3 +199,36 @@ fn noise_wider_than_the_prefix_sums() {
         check(&mask, &grey, w, h);
     }
 }
+
+/// The label painter's cases against the reference at every level: sparse noise (about 2 %
+/// and 5 %: one-pixel segments apart by short and long gaps) and half noise, and long runs
+/// apart by short and long gaps (whole blocks of 32 and 8 columns, gaps painted with the
+/// next segment or zeroed), on odd widths around the 8-, 32- and 64-column blocks and odd
+/// heights (a last band of one row).
+#[test]
+fn painter_sparse_noise_and_long_runs_at_odd_sizes() {
+    let mut rng = Prng(0xB00B);
+    for (i, w) in [1usize, 7, 9, 31, 33, 63, 65, 97, 255, 641]
+        .into_iter()
+        .enumerate()
+    {
+        for h in [1usize, 3, 8, 17] {
+            for density in [5, 13, 128] {
+                let mask = random_mask(w, h, density, &mut rng);
+                let grey: Vec<u8> = (0..w * h).map(|_| rng.byte()).collect();
+                check(&mask, &grey, w, h);
+            }
+            let mut mask = vec![0u8; w * h];
+            for y in 0..h {
+                let (run, gap) = (1 + (13 * y + i) % 70, 1 + (29 * y + 3 * i) % 45);
+                let mut x = y % 5;
+                while x < w {
+                    mask[y * w + x..y * w + (x + run).min(w)].fill(255);
+                    x += run + gap;
+                }
+            }
+            let grey: Vec<u8> = (0..w * h).map(|_| rng.byte()).collect();
+            check(&mask, &grey, w, h);
+        }
+    }
+}
