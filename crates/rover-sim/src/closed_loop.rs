@@ -373,6 +373,12 @@ pub struct ClosedLoop {
     frame_period: Duration,
 }
 
+/// What a restart renews in place instead of building again.
+struct Reuse {
+    twin: Twin,
+    pipeline: Pipeline,
+}
+
 impl std::fmt::Debug for ClosedLoop {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ClosedLoop")
@@ -391,13 +397,13 @@ impl ClosedLoop {
     /// driving at time 0 and the first frame is judged. Refused with the reason if the
     /// configuration is invalid or a device cannot be opened.
     pub fn new(config: SimConfig) -> Result<Self> {
-        Self::build(config, None, None)
+        Self::build(config, None, None, None)
     }
 
     /// As [`ClosedLoop::new`], streaming every record to `sink` from the first frame on (see
     /// [`crate::stream`]).
     pub fn with_sink(config: SimConfig, sink: impl TimelineSink + 'static) -> Result<Self> {
-        Self::build(config, Some(Box::new(sink)), None)
+        Self::build(config, Some(Box::new(sink)), None, None)
     }
 
     /// Ends this run as [`ClosedLoop::finish`] does and starts `config` on the same emulated
@@ -411,7 +417,7 @@ impl ClosedLoop {
     pub fn restart(mut self, config: SimConfig) -> Result<(SimRun, ClosedLoop)> {
         config.validate()?;
         let run = self.end_run()?;
-        let (devices, sink) = {
+        let (devices, sink, reuse) = {
             let this = self;
             let ClosedLoop {
                 motor_driver,
@@ -420,18 +426,22 @@ impl ClosedLoop {
                 servos,
                 clock,
                 sink,
+                twin,
+                pipeline,
                 ..
             } = this;
             // The drivers go first, while the emulators answer (the RoboClaw's stop on drop).
             drop(motor_driver);
             drop(servo_driver);
-            ((motors, servos, clock), sink)
-            // The rest of this run (twin, pipeline, buffers) is freed here, before the next
-            // run allocates its own: built beside it, the next run's buffers would land beside
-            // the old ones and each restart would leave the allocator's heap larger.
+            ((motors, servos, clock), sink, Reuse { twin, pipeline })
+            // The rest of this run (buffers, records) is freed here, before the next run
+            // allocates its own: built beside it, the next run's buffers would land beside the
+            // old ones and each restart would leave the allocator's heap larger. The twin and
+            // the pipeline (the big buffers: the noise table, the frame, the pipeline's
+            // scratch) are renewed in place for the same reason.
         };
         let sink = sink.map(|s| s.into_inner().unwrap_or_else(PoisonError::into_inner));
-        let next = Self::build(config, sink, Some(devices))?;
+        let next = Self::build(config, sink, Some(devices), Some(reuse))?;
         Ok((run, next))
     }
 
@@ -439,6 +449,7 @@ impl ClosedLoop {
         config: SimConfig,
         sink: Option<Box<dyn TimelineSink>>,
         devices: Option<(EmulatedMotors, EmulatedServos, Arc<ManualClock>)>,
+        reuse: Option<Reuse>,
     ) -> Result<Self> {
         let wall_start = Instant::now();
         config.validate()?;
@@ -463,15 +474,32 @@ impl ClosedLoop {
             .filter(|z| z.kind.stalls_wheels())
             .map(|z| z.end)
             .reduce(f64::max);
-        let twin = Twin::new(
-            course,
-            config.rover,
-            camera,
-            render,
-            legs,
-            config.physics_dt,
-            1.0 / config.fps,
-        )?;
+        let (twin, old_pipeline) = match reuse {
+            Some(Reuse { mut twin, pipeline }) => {
+                twin.renew(
+                    course,
+                    config.rover,
+                    camera,
+                    render,
+                    legs,
+                    config.physics_dt,
+                    1.0 / config.fps,
+                )?;
+                (twin, Some(pipeline))
+            }
+            None => (
+                Twin::new(
+                    course,
+                    config.rover,
+                    camera,
+                    render,
+                    legs,
+                    config.physics_dt,
+                    1.0 / config.fps,
+                )?,
+                None,
+            ),
+        };
 
         let (motors, servos, clock) = match devices {
             Some((mut motors, mut servos, clock)) => {
@@ -515,7 +543,16 @@ impl ClosedLoop {
             camera: config.vision.camera.or(Some(camera)),
             ..config.vision
         };
-        let pipeline = Pipeline::new(vision).map_err(Error::vision)?;
+        // The previous run's pipeline with the same parameters, its detector's history
+        // forgotten, is the pipeline a fresh one is (its buffers only hold the last frame's
+        // results); with other parameters, a new one.
+        let pipeline = match old_pipeline {
+            Some(mut p) if *p.params() == vision => {
+                p.reset_detector();
+                p
+            }
+            _ => Pipeline::new(vision).map_err(Error::vision)?,
+        };
         let controller = ReconfigController::new(config.controller, gait.leg_cycle())
             .and_then(|c| c.with_confirm_stuck_s(config.confirm_stuck_s))
             .map_err(|e| Error::Device(format!("controller: {e}")))?;

@@ -331,13 +331,59 @@ impl Renderer {
     /// range.
     pub fn new(camera: CameraModel, course: &Course, params: RenderParams) -> Result<Self> {
         params.validate()?;
+        Ok(Self::build(camera, course, params, Spare::default()))
+    }
+
+    /// Makes this renderer the one [`Renderer::new`] would build for `camera`, `course` and
+    /// `params`, in the buffers it already has (the noise table, the row geometry, the zones):
+    /// a restarted run leaves the allocator's heap as it was. Refused, leaving the renderer as
+    /// it was, if the parameters are out of range.
+    ///
+    /// ```
+    /// # use rover_sim::course::Course;
+    /// # use rover_sim::render::{twin_camera, Pose, RenderParams, Renderer};
+    /// let course = Course::long_run(1).unwrap();
+    /// let mut r = Renderer::new(twin_camera(80, 60).unwrap(), &course, RenderParams::default())
+    ///     .unwrap();
+    /// let params = RenderParams { seed: 7, ..RenderParams::default() };
+    /// r.renew(twin_camera(80, 60).unwrap(), &course, params).unwrap();
+    /// let mut fresh = Renderer::new(twin_camera(80, 60).unwrap(), &course, params).unwrap();
+    /// let pose = Pose { x: 0.5, y: 0.0, heading: 0.0 };
+    /// assert_eq!(r.render_new(&pose, 3).unwrap(), fresh.render_new(&pose, 3).unwrap());
+    /// ```
+    pub fn renew(
+        &mut self,
+        camera: CameraModel,
+        course: &Course,
+        params: RenderParams,
+    ) -> Result<()> {
+        params.validate()?;
+        let spare = Spare {
+            rows: std::mem::take(&mut self.rows),
+            zones: std::mem::take(&mut self.zones),
+            skyline: std::mem::take(&mut self.skyline),
+            noise: std::mem::take(&mut self.noise),
+        };
+        *self = Self::build(camera, course, params, spare);
+        Ok(())
+    }
+
+    /// The renderer for valid `params`, in `spare`'s buffers.
+    fn build(camera: CameraModel, course: &Course, params: RenderParams, spare: Spare) -> Self {
+        let Spare {
+            mut rows,
+            zones: mut zone_buf,
+            mut skyline,
+            mut noise,
+        } = spare;
         let k = *camera.intrinsics();
         let (width, height) = (k.width, k.height);
         let (s, c) = camera.tilt().sin_cos();
         let h = camera.mount_height();
         let lighting = params.lighting;
         let gain = lighting.gain();
-        let mut rows = Vec::with_capacity(height);
+        rows.clear();
+        rows.reserve(height);
         for v in 0..height {
             let yc = (v as f64 - k.cy) / k.fy;
             let descent = s + yc * c;
@@ -375,45 +421,42 @@ impl Renderer {
             rows[v].lod = lod;
         }
         let contrast = params.contrast;
-        let zones = course
-            .zones()
-            .iter()
-            .map(|z| {
-                let base = z.props.level as i32;
-                let (kind, amp) = match z.kind {
-                    ZoneKind::Tile => (TexKind::Tile, 6.0),
-                    ZoneKind::Solid => (
-                        TexKind::Grain {
-                            shift: FIXED_BITS - 7,
-                        },
-                        6.0,
-                    ),
-                    ZoneKind::LooseSand => (
-                        TexKind::Grain {
-                            shift: FIXED_BITS - 8,
-                        },
-                        14.0,
-                    ),
-                    ZoneKind::Dune { .. } => (
-                        TexKind::Grain {
-                            shift: FIXED_BITS - 8,
-                        },
-                        10.0,
-                    ),
-                    ZoneKind::Obstacle { .. } => (TexKind::Flat, 0.0),
-                };
-                ZoneTex {
-                    start: to_fixed(z.start),
-                    end: to_fixed(z.end),
-                    kind,
-                    base,
-                    amp: (amp * contrast).round() as i32,
-                    rocks: z.props.rocks,
-                    rock_level: (course.rocks.darkness * base as f64).round() as i32,
-                }
-            })
-            .collect::<Vec<ZoneTex>>();
-        let mut zones = zones;
+        zone_buf.clear();
+        zone_buf.extend(course.zones().iter().map(|z| {
+            let base = z.props.level as i32;
+            let (kind, amp) = match z.kind {
+                ZoneKind::Tile => (TexKind::Tile, 6.0),
+                ZoneKind::Solid => (
+                    TexKind::Grain {
+                        shift: FIXED_BITS - 7,
+                    },
+                    6.0,
+                ),
+                ZoneKind::LooseSand => (
+                    TexKind::Grain {
+                        shift: FIXED_BITS - 8,
+                    },
+                    14.0,
+                ),
+                ZoneKind::Dune { .. } => (
+                    TexKind::Grain {
+                        shift: FIXED_BITS - 8,
+                    },
+                    10.0,
+                ),
+                ZoneKind::Obstacle { .. } => (TexKind::Flat, 0.0),
+            };
+            ZoneTex {
+                start: to_fixed(z.start),
+                end: to_fixed(z.end),
+                kind,
+                base,
+                amp: (amp * contrast).round() as i32,
+                rocks: z.props.rocks,
+                rock_level: (course.rocks.darkness * base as f64).round() as i32,
+            }
+        }));
+        let mut zones = zone_buf;
         if let Some(first) = zones.first_mut() {
             first.start = i64::MIN;
         }
@@ -431,7 +474,10 @@ impl Renderer {
                 (bd.mountains as f64 * bgain).round() as i32,
             )
         };
-        Ok(Renderer {
+        skyline.clear();
+        skyline.resize(width, 0.0);
+        fill_noise_table(&mut noise, lighting.noise_sigma(), params.seed);
+        Renderer {
             camera,
             params,
             rows,
@@ -439,13 +485,13 @@ impl Renderer {
             rocks: course.rocks,
             rocks_on: !course.rocks.is_empty(),
             rock_shift: (FIXED_BITS as i32 + course.rocks.cell_log2()).clamp(0, 62) as u32,
-            skyline: vec![0.0; width],
-            noise: noise_table(lighting.noise_sigma(), params.seed),
+            skyline,
+            noise,
             sky_q,
             mountain_q,
             width,
             height,
-        })
+        }
     }
 
     /// The camera.
@@ -775,18 +821,28 @@ fn from_fixed(f: i64) -> f64 {
 const NOISE_LEN: usize = 1 << 18;
 
 /// A table of near-Gaussian sensor noise (grey levels, standard deviation `sigma`): each entry
-/// the sum of four uniform bytes of an integer hash, centred and scaled. Built once per renderer.
-fn noise_table(sigma: f64, seed: u64) -> Vec<i8> {
+/// the sum of four uniform bytes of an integer hash, centred and scaled, written over `table`
+/// (in its buffer once it has held a table). Built once per renderer.
+fn fill_noise_table(table: &mut Vec<i8>, sigma: f64, seed: u64) {
     let key = (mix64(seed ^ 0x0153) >> 32) as u32;
-    (0..NOISE_LEN as u32)
-        .map(|i| {
-            let r = hash32(key, i);
-            let sum = (r & 0xff) + ((r >> 8) & 0xff) + ((r >> 16) & 0xff) + (r >> 24);
-            // Sum of 4 uniform bytes: mean 510, sd 147.8.
-            let n = (sum as f64 - 510.0) / 147.8 * sigma;
-            n.round().clamp(-127.0, 127.0) as i8
-        })
-        .collect()
+    table.clear();
+    table.reserve_exact(NOISE_LEN);
+    table.extend((0..NOISE_LEN as u32).map(|i| {
+        let r = hash32(key, i);
+        let sum = (r & 0xff) + ((r >> 8) & 0xff) + ((r >> 16) & 0xff) + (r >> 24);
+        // Sum of 4 uniform bytes: mean 510, sd 147.8.
+        let n = (sum as f64 - 510.0) / 147.8 * sigma;
+        n.round().clamp(-127.0, 127.0) as i8
+    }));
+}
+
+/// Buffers of a previous renderer for the next one to fill ([`Renderer::renew`]).
+#[derive(Default)]
+struct Spare {
+    rows: Vec<RowGeom>,
+    zones: Vec<ZoneTex>,
+    skyline: Vec<f32>,
+    noise: Vec<i8>,
 }
 
 /// One frame's reading order of the noise table.

@@ -115,6 +115,42 @@ impl Twin {
         })
     }
 
+    /// Makes this twin the one [`Twin::new`] would build with these arguments, in the
+    /// buffers it already has (the renderer's tables, the frame): a restarted run
+    /// ([`ClosedLoop::restart`](crate::closed_loop::ClosedLoop::restart)) reallocates none of
+    /// them. Refused if any parameter is out of range (checked before the twin changes).
+    #[allow(clippy::too_many_arguments)]
+    pub fn renew(
+        &mut self,
+        course: Course,
+        rover: RoverParams,
+        camera: CameraModel,
+        render: RenderParams,
+        legs: LegMap,
+        dt: f64,
+        frame_period: f64,
+    ) -> Result<()> {
+        let clock = SimClock::new(dt)?;
+        if !(frame_period.is_finite() && frame_period >= clock.dt()) {
+            return Err(Error::param(
+                "frame_period",
+                frame_period,
+                "must be finite and at least the physics step",
+            ));
+        }
+        let rover = Rover::on_course(rover, &course)?;
+        self.renderer.renew(camera, &course, render)?;
+        self.renderer
+            .render(&Pose::from(rover.state()), 0, &mut self.frame)?;
+        self.course = course;
+        self.rover = rover;
+        self.legs = legs;
+        self.clock = clock;
+        self.frame_period = frame_period;
+        self.frames = 1;
+        Ok(())
+    }
+
     /// Advances one physics step reading the devices through `motors` and `servos`.
     pub fn step(
         &mut self,

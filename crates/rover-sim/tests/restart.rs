@@ -148,3 +148,96 @@ fn power_cycle_resets_the_devices_and_respawns_a_disconnected_one() {
     assert_eq!(servos.port_name(), sport);
     assert!(servos.pulses().iter().all(|p| *p == 0));
 }
+
+#[test]
+fn a_renewed_twin_renders_and_steps_as_a_fresh_one() {
+    use rover_sim::legs::{LegChannel, LegMap};
+    use rover_sim::physics::MotorState;
+    let legs = || {
+        let ch = |channel| LegChannel {
+            channel,
+            from_us: 1000,
+            to_us: 2000,
+        };
+        LegMap::new(vec![ch(0)], vec![ch(1)]).unwrap()
+    };
+    use rover_sim::render::{RenderParams, twin_camera};
+    use rover_sim::sim::{FixedMotors, FixedServos, Twin};
+    let course = |seed| config(seed, 1.0).course.with_seed(seed);
+    let render = |seed| RenderParams {
+        seed,
+        ..RenderParams::default()
+    };
+    let twin = |w, h, seed| {
+        Twin::new(
+            course(seed),
+            RoverParams::default(),
+            twin_camera(w, h).unwrap(),
+            render(seed),
+            legs(),
+            0.01,
+            0.1,
+        )
+        .unwrap()
+    };
+    let mut motors = FixedMotors(MotorState::duty(0.4));
+    let mut servos = FixedServos::default();
+    // Another size, seed and course before: nothing of it is left in the renewed twin.
+    let mut renewed = twin(160, 120, 1);
+    for _ in 0..25 {
+        renewed.step(&mut motors, &mut servos).unwrap();
+    }
+    renewed
+        .renew(
+            course(2),
+            RoverParams::default(),
+            twin_camera(120, 90).unwrap(),
+            render(2),
+            legs(),
+            0.01,
+            0.1,
+        )
+        .unwrap();
+    let mut fresh = twin(120, 90, 2);
+    assert_eq!(renewed.frame(), fresh.frame());
+    assert_eq!(renewed.frames_rendered(), 1);
+    assert_eq!(renewed.now(), fresh.now());
+    for _ in 0..30 {
+        let a = renewed.step(&mut motors, &mut servos).unwrap();
+        let b = fresh.step(&mut motors, &mut servos).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(renewed.frame(), fresh.frame());
+    }
+    assert!(fresh.frames_rendered() > 1);
+    // Out of range: refused.
+    let bad = RenderParams {
+        contrast: f64::NAN,
+        ..RenderParams::default()
+    };
+    assert!(
+        renewed
+            .renew(
+                course(3),
+                RoverParams::default(),
+                twin_camera(120, 90).unwrap(),
+                bad,
+                legs(),
+                0.01,
+                0.1,
+            )
+            .is_err()
+    );
+    assert!(
+        renewed
+            .renew(
+                course(3),
+                RoverParams::default(),
+                twin_camera(120, 90).unwrap(),
+                render(3),
+                legs(),
+                0.01,
+                0.001,
+            )
+            .is_err()
+    );
+}
