@@ -56,13 +56,26 @@ pub fn colour_frame(gray: &GrayImage, bytes_per_pixel: usize) -> Vec<u8> {
 /// A worst-case mask for connected components: each pixel 255 with probability 1/2, else 0
 /// (seeded xorshift, so every run sees the same mask).
 pub fn noise_mask(w: usize, h: usize, seed: u64) -> GrayImage {
+    xorshift_mask(w, h, seed, |state| state >> 63 == 1)
+}
+
+/// A `w` x `h` mask of sparse noise: each pixel set (255) with probability `percent` / 100,
+/// from the same seeded generator as [`noise_mask`] (many small regions, most of them a single
+/// pixel).
+pub fn sparse_noise_mask(w: usize, h: usize, seed: u64, percent: u64) -> GrayImage {
+    xorshift_mask(w, h, seed, |state| (state >> 32) % 100 < percent)
+}
+
+/// A mask whose pixel is 255 where `set` holds for the next state of a xorshift generator
+/// seeded with `seed`, else 0.
+fn xorshift_mask(w: usize, h: usize, seed: u64, set: impl Fn(u64) -> bool) -> GrayImage {
     let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     let data = (0..w * h)
         .map(|_| {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
-            if state >> 63 == 1 { 255 } else { 0 }
+            if set(state) { 255 } else { 0 }
         })
         .collect();
     GrayImage::from_vec(w, h, data).expect("a nonzero size")

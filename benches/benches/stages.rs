@@ -10,7 +10,8 @@ use terrain_core::horizon::{HorizonParams, find_horizon};
 use terrain_core::landmarks::{LandmarkParams, landmark_mask};
 use terrain_core::regions::{RegionParams, RegionScratch, connected_components, grow_regions};
 use wheelleg_benches::{
-    SIZES, checkerboard, colour_frame, noise_mask, read_sum, read_sum_u32, size_id, terrain_frame,
+    SIZES, checkerboard, colour_frame, noise_mask, read_sum, read_sum_u32, size_id,
+    sparse_noise_mask, terrain_frame,
 };
 
 fn bench_convert(c: &mut Criterion) {
@@ -56,26 +57,6 @@ struct Input {
     sig: GroundSignature,
     horizon: Option<usize>,
     mask: GrayImage,
-}
-
-/// A `w` x `h` mask of sparse noise: each pixel set (255) with probability `percent` / 100,
-/// from a xorshift generator seeded with `seed` (`cc_noise{percent}_labels`: many small
-/// regions, most of them a single pixel).
-fn sparse_noise(w: usize, h: usize, seed: u64, percent: u64) -> GrayImage {
-    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let data = (0..w * h)
-        .map(|_| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            if (state >> 32) % 100 < percent {
-                255
-            } else {
-                0
-            }
-        })
-        .collect();
-    GrayImage::from_vec(w, h, data).expect("a nonzero size")
 }
 
 /// A group `stage` with one bench per size, `run(bencher, input)` timing the kernel.
@@ -190,10 +171,10 @@ fn bench_stages(c: &mut Criterion) {
         ("cc_checkerboard", false, |w, h, _| checkerboard(w, h)),
         ("cc_checkerboard_labels", true, |w, h, _| checkerboard(w, h)),
         ("cc_noise2_labels", true, |w, h, seed| {
-            sparse_noise(w, h, seed, 2)
+            sparse_noise_mask(w, h, seed, 2)
         }),
         ("cc_noise5_labels", true, |w, h, seed| {
-            sparse_noise(w, h, seed, 5)
+            sparse_noise_mask(w, h, seed, 5)
         }),
     ] {
         group(c, stage, &inputs, |b, i| {

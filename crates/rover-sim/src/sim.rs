@@ -79,6 +79,25 @@ pub struct Twin {
     frames: u64,
 }
 
+/// The clock and the rover of a twin on `course`, both checked: shared by [`Twin::new`] and
+/// [`Twin::renew`], which must refuse the same arguments.
+fn clock_and_rover(
+    course: &Course,
+    rover: RoverParams,
+    dt: f64,
+    frame_period: f64,
+) -> Result<(SimClock, Rover)> {
+    let clock = SimClock::new(dt)?;
+    if !(frame_period.is_finite() && frame_period >= clock.dt()) {
+        return Err(Error::param(
+            "frame_period",
+            frame_period,
+            "must be finite and at least the physics step",
+        ));
+    }
+    Ok((clock, Rover::on_course(rover, course)?))
+}
+
 impl Twin {
     /// A twin at the course's start. `dt` is the physics step, `frame_period` the camera's
     /// (seconds; e.g. 0.01 and 0.1 for 10 frames per second). The first frame is rendered at
@@ -92,15 +111,7 @@ impl Twin {
         dt: f64,
         frame_period: f64,
     ) -> Result<Self> {
-        let clock = SimClock::new(dt)?;
-        if !(frame_period.is_finite() && frame_period >= clock.dt()) {
-            return Err(Error::param(
-                "frame_period",
-                frame_period,
-                "must be finite and at least the physics step",
-            ));
-        }
-        let rover = Rover::on_course(rover, &course)?;
+        let (clock, rover) = clock_and_rover(&course, rover, dt, frame_period)?;
         let mut renderer = Renderer::new(camera, &course, render)?;
         let frame = renderer.render_new(&Pose::from(rover.state()), 0)?;
         Ok(Twin {
@@ -130,15 +141,7 @@ impl Twin {
         dt: f64,
         frame_period: f64,
     ) -> Result<()> {
-        let clock = SimClock::new(dt)?;
-        if !(frame_period.is_finite() && frame_period >= clock.dt()) {
-            return Err(Error::param(
-                "frame_period",
-                frame_period,
-                "must be finite and at least the physics step",
-            ));
-        }
-        let rover = Rover::on_course(rover, &course)?;
+        let (clock, rover) = clock_and_rover(&course, rover, dt, frame_period)?;
         self.renderer.renew(camera, &course, render)?;
         self.renderer
             .render(&Pose::from(rover.state()), 0, &mut self.frame)?;
