@@ -1,62 +1,37 @@
 //! The Maestro driver against its emulator over a real pseudo-terminal.
 
-use rover_hal::emulator::maestro::{HISTORY, MaestroEmulator, MaestroModel, MaestroModelConfig};
-use rover_hal::emulator::{Emulator, Fault, LogLimit, ManualClock, SharedClock};
-use rover_hal::limits::{ChannelLimits, ServoLimits};
+mod common;
+
+use common::{Rig, SERVO_BAUD as BAUD, pose};
+use rover_hal::emulator::maestro::{HISTORY, MaestroModel, MaestroModelConfig};
+use rover_hal::emulator::{Emulator, Fault};
 use rover_hal::servo::maestro::{
     Framing, Maestro, MaestroCommand, MaestroConfig, error_bits, us_to_quarters,
 };
 use rover_hal::servo::{ServoController, ServoTarget};
-use rover_hal::transport::{RequestPolicy, Retry};
 use rover_hal::{Error, Result};
 use serialport::TTYPort;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const BAUD: u32 = 115_200;
-
-fn home16() -> Vec<ServoTarget> {
-    (0..16)
-        .map(|channel| ServoTarget {
-            channel,
-            pulse_us: 1500,
-        })
-        .collect()
-}
-
 fn config() -> MaestroConfig {
-    let limits = ServoLimits::uniform(16, ChannelLimits::new(600, 2400).unwrap()).unwrap();
-    let mut c = MaestroConfig::new(limits, home16());
-    c.policy = RequestPolicy {
-        deadline: Duration::from_millis(250),
-        retries: 2,
-        resync_quiet: Duration::from_millis(5),
-    };
-    c
+    MaestroConfig {
+        policy: common::SERVO_POLICY,
+        ..MaestroConfig::new(common::servo_limits(), common::home16())
+    }
 }
 
+/// A driver opened with `cfg` on an emulated Maestro set up by `model`, on a manual clock.
 fn setup_with(
     model: MaestroModelConfig,
     cfg: MaestroConfig,
-) -> (MaestroEmulator, Arc<ManualClock>, Maestro<TTYPort>) {
-    let clock = Arc::new(ManualClock::new());
-    let shared: SharedClock = clock.clone();
-    let emu = Emulator::spawn_with_clock(MaestroModel::new(model), shared).unwrap();
-    let drv = Maestro::open(emu.port_name(), BAUD, cfg).unwrap();
-    (emu, clock, drv)
+) -> Rig<MaestroModel, Maestro<TTYPort>> {
+    common::on_manual_clock(MaestroModel::new(model), |port| {
+        Maestro::open(port, BAUD, cfg)
+    })
 }
 
-fn setup() -> (MaestroEmulator, Arc<ManualClock>, Maestro<TTYPort>) {
+fn setup() -> Rig<MaestroModel, Maestro<TTYPort>> {
     setup_with(MaestroModelConfig::default(), config())
-}
-
-fn pose(pulse: impl Fn(u8) -> u16) -> Vec<ServoTarget> {
-    (0..16)
-        .map(|channel| ServoTarget {
-            channel,
-            pulse_us: pulse(channel),
-        })
-        .collect()
 }
 
 #[test]
@@ -70,16 +45,7 @@ fn sixteen_servos_arrive_together() -> Result<()> {
     assert!(drv.is_moving()?, "is-moving is true during the move");
     // Halfway in time, every channel is halfway (within one speed unit of rounding).
     clock.advance(Duration::from_millis(500));
-    let half = emu.with_model(|m| m.pulses_us());
-    for t in &targets {
-        let expected = (1500 + t.pulse_us) / 2;
-        let got = half[t.channel as usize];
-        assert!(
-            got.abs_diff(expected) <= 2,
-            "channel {}: {got} us at half time, expected {expected}",
-            t.channel
-        );
-    }
+    common::assert_halfway_from_home(&emu.with_model(|m| m.pulses_us()), &targets, 2);
     // Just before the end, every channel that has to travel is still moving.
     clock.advance(Duration::from_millis(480));
     for t in targets.iter().filter(|t| t.pulse_us.abs_diff(1500) >= 100) {
@@ -323,22 +289,13 @@ fn micro_maestro_gets_one_target_command_per_channel() -> Result<()> {
 
 // ------------------------------------------------------------------ faults
 
-fn bound(policy: &RequestPolicy) -> Duration {
-    policy.worst_case(Retry::Allowed) + Duration::from_millis(500)
-}
-
 #[test]
 fn no_reply_gives_a_timeout_within_the_bound() {
     let (emu, _clock, mut drv) = setup();
     emu.inject(Fault::DropReplies(10));
-    let t0 = Instant::now();
-    let e = drv.positions(&[0]).unwrap_err();
-    assert!(matches!(e, Error::Timeout { attempts: 3, .. }), "{e}");
-    assert!(
-        t0.elapsed() <= bound(&drv.config().policy),
-        "{:?}",
-        t0.elapsed()
-    );
+    let policy = drv.config().policy;
+    assert_eq!(policy.retries + 1, 3);
+    common::assert_times_out_within_the_bound(&policy, || drv.positions(&[0]));
     // A timed move needs positions: it fails the same way and sends no target.
     let before = emu.with_model(|m| m.history().len());
     assert!(matches!(
@@ -371,21 +328,15 @@ fn partial_and_late_replies_are_recovered_by_retries() -> Result<()> {
 #[test]
 fn garbage_gives_a_typed_error() {
     let (emu, _clock, mut drv) = setup();
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(vec![0x42]));
-    }
+    common::garbage_on_every_attempt(&emu, &[0x42]);
     let e = drv.is_moving().unwrap_err();
     assert!(
         matches!(&e, Error::BadReply { reason, .. } if reason.contains("42")),
         "{e}"
     );
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(vec![0xFF, 0xFF]));
-    }
+    common::garbage_on_every_attempt(&emu, &[0xFF, 0xFF]);
     assert!(matches!(drv.positions(&[0]), Err(Error::BadReply { .. })));
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(vec![0x00, 0xF0]));
-    }
+    common::garbage_on_every_attempt(&emu, &[0x00, 0xF0]);
     assert!(matches!(drv.errors(), Err(Error::BadReply { .. })));
     assert!(!drv.is_moving().unwrap());
 }
@@ -398,13 +349,7 @@ fn disconnect_gives_disconnected_never_a_hang() {
     let t0 = Instant::now();
     let e = drv.errors().unwrap_err();
     assert!(matches!(e, Error::Disconnected { .. }), "{e}");
-    let mut r = Ok(());
-    for _ in 0..3 {
-        r = drv.group_move(&pose(|_| 1500), Duration::ZERO);
-        if r.is_err() {
-            break;
-        }
-    }
+    let r = common::first_error_of_three(|| drv.group_move(&pose(|_| 1500), Duration::ZERO));
     assert!(matches!(r, Err(Error::Disconnected { .. })), "{r:?}");
     assert!(t0.elapsed() < Duration::from_secs(2));
 }
@@ -414,25 +359,11 @@ fn on_the_wall_clock_is_moving_goes_true_then_false_after_the_duration() -> Resu
     let emu = Emulator::spawn(MaestroModel::default())?;
     let mut drv = Maestro::open(emu.port_name(), BAUD, config())?;
     drv.send_home_pose()?;
-    let t0 = Instant::now();
-    drv.group_move(
-        &pose(|c| 1000 + 50 * u16::from(c)),
-        Duration::from_millis(300),
-    )?;
-    assert!(drv.is_moving()?);
-    while drv.is_moving()? {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the move never ended"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let targets = pose(|c| 1000 + 50 * u16::from(c));
+    let took =
+        common::timed_move_on_the_wall_clock(&mut drv, &targets, Duration::from_millis(300))?;
     // Speeds are rounded up: at most one 10 ms unit early.
-    assert!(
-        t0.elapsed() >= Duration::from_millis(250),
-        "{:?}",
-        t0.elapsed()
-    );
+    assert!(took >= Duration::from_millis(250), "{took:?}");
     assert_eq!(drv.positions(&[0, 15])?, vec![1000, 1750]);
     Ok(())
 }
@@ -441,44 +372,19 @@ fn on_the_wall_clock_is_moving_goes_true_then_false_after_the_duration() -> Resu
 
 #[test]
 fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() -> Result<()> {
-    assert_eq!(
-        MaestroModel::default().history().limit(),
-        LogLimit::Latest(HISTORY)
-    );
-    let clock = Arc::new(ManualClock::new());
-    let model = MaestroModel::default().with_log_limit(LogLimit::Latest(10));
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let mut drv = Maestro::open(emu.port_name(), BAUD, config())?;
-    let before = emu.with_model(|m| m.history().received());
-    // One position query per channel in turn: each is answered, so each has been taken in.
-    let n = HISTORY as u64 + 50;
-    for i in 0..n {
-        drv.positions(&[(i % 16) as u8])?;
-    }
-    let log = emu.with_model(|m| m.history().clone());
-    assert_eq!(log.len(), 10);
-    assert_eq!(log.received(), before + n);
-    assert_eq!(log.dropped(), before + n - 10);
-    let expected: Vec<MaestroCommand> = (n - 10..n)
-        .map(|i| MaestroCommand::GetPosition {
-            channel: (i % 16) as u8,
-        })
-        .collect();
-    assert_eq!(log.to_vec(), expected, "the newest 10, oldest first");
+    common::servo_log_keeps_the_last_ten_queries(
+        MaestroModel::default(),
+        HISTORY,
+        |port| Maestro::open(port, BAUD, config()),
+        |channel| MaestroCommand::GetPosition { channel },
+    )?;
     Ok(())
 }
 
 #[test]
 fn default_history_bound_holds_after_many_commands() -> Result<()> {
     let (emu, _clock, mut drv) = setup();
-    let n = HISTORY as u64 * 2 + 7;
-    for _ in 0..n {
-        drv.is_moving()?;
-    }
-    let log = emu.with_model(|m| m.history().clone());
-    assert_eq!(log.len(), HISTORY);
-    assert_eq!(log.dropped(), log.received() - HISTORY as u64);
-    assert!(log.received() >= n);
+    let log = common::servo_log_stays_within(&emu, &mut drv, HISTORY)?;
     assert!(
         log.iter()
             .all(|c| matches!(c, MaestroCommand::GetMovingState))

@@ -1,12 +1,15 @@
 //! The RoboClaw driver against its emulator over a real pseudo-terminal.
 
+mod common;
+
+use common::Rig;
 use rover_hal::Error;
 use rover_hal::emulator::roboclaw::{DriveMode, RoboClawModel};
-use rover_hal::emulator::{DEFAULT_LOG_LIMIT, Emulator, Fault, LogLimit, ManualClock};
+use rover_hal::emulator::{DEFAULT_LOG_LIMIT, Emulator, Fault, LogLimit};
 use rover_hal::motor::MotorController;
 use rover_hal::motor::roboclaw::{Command, Motor, RoboClaw, RoboClawConfig};
 use rover_hal::transport::RequestPolicy;
-use std::sync::Arc;
+use serialport::TTYPort;
 use std::time::{Duration, Instant};
 
 const BAUD: u32 = 38400;
@@ -19,19 +22,21 @@ fn fast_policy() -> RequestPolicy {
     }
 }
 
-fn setup() -> (
-    Emulator<RoboClawModel>,
-    Arc<ManualClock>,
-    RoboClaw<serialport::TTYPort>,
-) {
-    let clock = Arc::new(ManualClock::new());
-    let emu = Emulator::spawn_with_clock(RoboClawModel::new(0x80), clock.clone()).unwrap();
-    let cfg = RoboClawConfig {
+/// The driver's default configuration with the fast request policy.
+fn config() -> RoboClawConfig {
+    RoboClawConfig {
         policy: fast_policy(),
         ..RoboClawConfig::default()
-    };
-    let rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
-    (emu, clock, rc)
+    }
+}
+
+/// A driver at 0x80 (the [`config`]) on an emulated RoboClaw, on a manual clock.
+fn setup_with(model: RoboClawModel) -> Rig<RoboClawModel, RoboClaw<TTYPort>> {
+    common::on_manual_clock(model, |port| RoboClaw::open(port, BAUD, config()))
+}
+
+fn setup() -> Rig<RoboClawModel, RoboClaw<TTYPort>> {
+    setup_with(RoboClawModel::new(0x80))
 }
 
 #[test]
@@ -149,8 +154,7 @@ fn wrong_address_device_stays_silent_and_times_out() {
     let emu = Emulator::spawn(RoboClawModel::new(0x80)).unwrap();
     let cfg = RoboClawConfig {
         address: 0x81,
-        policy: fast_policy(),
-        ..RoboClawConfig::default()
+        ..config()
     };
     let t0 = Instant::now();
     let err = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap_err();
@@ -202,7 +206,7 @@ fn fault_plan_is_consumed_in_order() {
 // ------------------------------------------------------------------ command log
 
 /// `n` speed commands, each one distinct, through the driver and the pty.
-fn send_speeds(rc: &mut RoboClaw<serialport::TTYPort>, n: i32) {
+fn send_speeds(rc: &mut RoboClaw<TTYPort>, n: i32) {
     for i in 0..n {
         rc.set_speed(i, -i).unwrap();
     }
@@ -210,36 +214,26 @@ fn send_speeds(rc: &mut RoboClaw<serialport::TTYPort>, n: i32) {
 
 #[test]
 fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() {
-    let clock = Arc::new(ManualClock::new());
-    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(16));
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let cfg = RoboClawConfig {
-        policy: fast_policy(),
-        ..RoboClawConfig::default()
-    };
-    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    let (emu, _clock, mut rc) =
+        setup_with(RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(16)));
     // Connecting sent one command (the serial timeout); then 300 speeds.
     send_speeds(&mut rc, 300);
-    let log = emu.with_model(|m| m.state.commands.clone());
-    assert_eq!(log.limit(), LogLimit::Latest(16));
-    assert_eq!(log.len(), 16);
-    assert_eq!(log.received(), 301);
-    assert_eq!(log.dropped(), 301 - 16);
     let expected: Vec<Command> = (284..300).map(|i| Command::SpeedBoth(i, -i)).collect();
-    assert_eq!(log.to_vec(), expected, "the newest 16, oldest first");
+    let log = common::assert_log_keeps_newest(&emu, 301, &expected);
+    assert_eq!(log.dropped(), 301 - 16);
     assert_eq!(log.last(), Some(&Command::SpeedBoth(299, -299)));
     // A smaller bound set while running drops the oldest at once, counted.
     emu.with_model(|m| m.state.commands.set_limit(LogLimit::Latest(4)));
     rc.stop().unwrap();
-    let log = emu.with_model(|m| m.state.commands.clone());
-    assert_eq!(
-        log.to_vec(),
-        [
+    let log = common::assert_log_keeps_newest(
+        &emu,
+        302,
+        &[
             Command::SpeedBoth(297, -297),
             Command::SpeedBoth(298, -298),
             Command::SpeedBoth(299, -299),
             Command::DutyBoth(0, 0),
-        ]
+        ],
     );
     assert_eq!((log.dropped(), log.received()), (302 - 4, 302));
 }
@@ -253,34 +247,25 @@ fn command_log_default_bound_holds_after_many_commands() {
     );
     let n = DEFAULT_LOG_LIMIT as i32 + 200;
     send_speeds(&mut rc, n);
-    let (len, dropped, last, first) = emu.with_model(|m| {
-        let log = &m.state.commands;
-        (
-            log.len(),
-            log.dropped(),
-            log.last().copied(),
-            log.first().copied(),
-        )
-    });
-    assert_eq!(len, DEFAULT_LOG_LIMIT);
-    assert_eq!(dropped, 201, "1 + {n} commands, {DEFAULT_LOG_LIMIT} kept");
-    assert_eq!(last, Some(Command::SpeedBoth(n - 1, 1 - n)));
-    assert_eq!(first, Some(Command::SpeedBoth(200, -200)));
+    let newest: Vec<Command> = (200..n).map(|i| Command::SpeedBoth(i, -i)).collect();
+    let log = common::assert_log_keeps_newest(&emu, n as u64 + 1, &newest);
+    assert_eq!(log.len(), DEFAULT_LOG_LIMIT);
+    assert_eq!(
+        log.dropped(),
+        201,
+        "1 + {n} commands, {DEFAULT_LOG_LIMIT} kept"
+    );
+    assert_eq!(log.last(), Some(&Command::SpeedBoth(n - 1, 1 - n)));
+    assert_eq!(log.first(), Some(&Command::SpeedBoth(200, -200)));
 }
 
 #[test]
 fn unbounded_command_log_keeps_every_command() {
-    let clock = Arc::new(ManualClock::new());
-    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Unbounded);
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let cfg = RoboClawConfig {
-        policy: fast_policy(),
-        ..RoboClawConfig::default()
-    };
-    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    let (emu, _clock, mut rc) =
+        setup_with(RoboClawModel::new(0x80).with_log_limit(LogLimit::Unbounded));
     let n = DEFAULT_LOG_LIMIT as i32 + 100;
     send_speeds(&mut rc, n);
-    let log = emu.with_model(|m| m.state.commands.clone());
+    let log = common::log_of(&emu);
     assert_eq!(log.len(), n as usize + 1);
     assert_eq!(log.dropped(), 0);
     assert_eq!(log.first(), Some(&Command::SetSerialTimeout(10)));
@@ -294,16 +279,10 @@ fn unbounded_command_log_keeps_every_command() {
 
 #[test]
 fn a_log_keeping_nothing_still_counts_every_command() {
-    let clock = Arc::new(ManualClock::new());
-    let model = RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(0));
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let cfg = RoboClawConfig {
-        policy: fast_policy(),
-        ..RoboClawConfig::default()
-    };
-    let mut rc = RoboClaw::open(emu.port_name(), BAUD, cfg).unwrap();
+    let (emu, _clock, mut rc) =
+        setup_with(RoboClawModel::new(0x80).with_log_limit(LogLimit::Latest(0)));
     send_speeds(&mut rc, 10);
-    let log = emu.with_model(|m| m.state.commands.clone());
+    let log = common::assert_log_keeps_newest(&emu, 11, &[]);
     assert!(log.is_empty());
     assert_eq!((log.dropped(), log.received()), (11, 11));
     // The device still obeys what it no longer logs.

@@ -1,40 +1,32 @@
 //! The Sabertooth driver against its emulator over a real pseudo-terminal.
 
+mod common;
+
+use common::Rig;
 use rover_hal::Error;
 use rover_hal::emulator::sabertooth::{SabertoothModel, SabertoothState};
-use rover_hal::emulator::{
-    DEFAULT_LOG_LIMIT, DeviceModel, Emulator, LogLimit, ManualClock, ModelContext,
-};
+use rover_hal::emulator::{DEFAULT_LOG_LIMIT, DeviceModel, Emulator, LogLimit, ModelContext};
 use rover_hal::motor::MotorController;
 use rover_hal::motor::sabertooth::{Baud, Command, Sabertooth, SabertoothConfig, duty_command};
-use std::sync::Arc;
+use serialport::TTYPort;
 use std::time::{Duration, Instant};
 
-/// The device never answers: wait (bounded) until the emulator state satisfies `f`.
+/// The device never answers: wait (at most 2 s) until the emulator state satisfies `f`.
 fn wait_for(emu: &Emulator<SabertoothModel>, f: impl Fn(&SabertoothState) -> bool) -> bool {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(2) {
-        if emu.with_model(|m| f(&m.state)) {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    false
+    common::wait_until(emu, Duration::from_secs(2), |m| f(&m.state))
 }
 
-fn setup() -> (
-    Emulator<SabertoothModel>,
-    Arc<ManualClock>,
-    Sabertooth<serialport::TTYPort>,
-) {
-    let clock = Arc::new(ManualClock::new());
-    let emu = Emulator::spawn_with_clock(SabertoothModel::new(130), clock.clone()).unwrap();
+/// A driver for address 130 on an emulated Sabertooth, on a manual clock.
+fn setup_with(model: SabertoothModel) -> Rig<SabertoothModel, Sabertooth<TTYPort>> {
     let cfg = SabertoothConfig {
         address: 130,
         ..SabertoothConfig::default()
     };
-    let st = Sabertooth::open(emu.port_name(), 9600, cfg).unwrap();
-    (emu, clock, st)
+    common::on_manual_clock(model, |port| Sabertooth::open(port, 9600, cfg))
+}
+
+fn setup() -> Rig<SabertoothModel, Sabertooth<TTYPort>> {
+    setup_with(SabertoothModel::new(130))
 }
 
 #[test]
@@ -160,28 +152,17 @@ fn bad_checksum_foreign_address_and_resync() {
 
 #[test]
 fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() {
-    let clock = Arc::new(ManualClock::new());
-    let model = SabertoothModel::new(130).with_log_limit(LogLimit::Latest(8));
     assert_eq!(
         SabertoothModel::new(130).state.commands.limit(),
         LogLimit::Latest(DEFAULT_LOG_LIMIT)
     );
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let cfg = SabertoothConfig {
-        address: 130,
-        ..SabertoothConfig::default()
-    };
-    let mut st = Sabertooth::open(emu.port_name(), 9600, cfg).unwrap();
+    let (emu, _clock, mut st) =
+        setup_with(SabertoothModel::new(130).with_log_limit(LogLimit::Latest(8)));
     // Connecting sent the serial timeout; each duty is one packet per motor.
     let duty = |i: u16| f32::from(i) / 100.0;
     for i in 0..100 {
         st.set_duty(duty(i), -duty(i)).unwrap();
     }
-    // The device never answers: wait until every packet has been taken in.
-    assert!(wait_for(&emu, |s| s.commands.received() == 201));
-    let s = emu.with_model(|m| m.state.clone());
-    assert_eq!(s.commands.len(), 8);
-    assert_eq!(s.commands.dropped(), 201 - 8);
     // The newest: the last four duties (motor 1 and motor 2 each), in order.
     let expected: Vec<Command> = (96..100)
         .flat_map(|i| {
@@ -191,5 +172,7 @@ fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() 
             ]
         })
         .collect();
-    assert_eq!(s.commands.to_vec(), expected);
+    // The device never answers: the check waits until every packet has been taken in.
+    let log = common::assert_log_keeps_newest(&emu, 201, &expected);
+    assert_eq!(log.dropped(), 201 - 8);
 }

@@ -1,65 +1,36 @@
 //! The SSC-32 driver against its emulator over a real pseudo-terminal.
 
+mod common;
+
+use common::{Rig, SERVO_BAUD as BAUD, pose};
 use rover_hal::emulator::ssc32::{EMULATED_VERSION, HISTORY, Ssc32Emulator, Ssc32Model};
-use rover_hal::emulator::{Emulator, Fault, LogLimit, ManualClock, SharedClock};
-use rover_hal::limits::{ChannelLimits, ServoLimits};
+use rover_hal::emulator::{Emulator, Fault, LogLimit};
 use rover_hal::servo::ssc32::{Ssc32, Ssc32Command, Ssc32Config, Ssc32Target};
 use rover_hal::servo::{ServoController, ServoTarget};
-use rover_hal::transport::{RequestPolicy, Retry};
 use rover_hal::{Error, Result};
 use serialport::TTYPort;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const BAUD: u32 = 115_200;
-
-fn home16() -> Vec<ServoTarget> {
-    (0..16)
-        .map(|channel| ServoTarget {
-            channel,
-            pulse_us: 1500,
-        })
-        .collect()
-}
-
 fn config() -> Ssc32Config {
-    let limits = ServoLimits::uniform(16, ChannelLimits::new(600, 2400).unwrap()).unwrap();
-    let mut c = Ssc32Config::new(limits, home16());
-    c.policy = RequestPolicy {
-        deadline: Duration::from_millis(250),
-        retries: 2,
-        resync_quiet: Duration::from_millis(5),
-    };
-    c
-}
-
-fn setup() -> (Ssc32Emulator, Arc<ManualClock>, Ssc32<TTYPort>) {
-    let clock = Arc::new(ManualClock::new());
-    let shared: SharedClock = clock.clone();
-    let emu = Emulator::spawn_with_clock(Ssc32Model::new(), shared).unwrap();
-    let drv = Ssc32::open(emu.port_name(), BAUD, config()).unwrap();
-    (emu, clock, drv)
-}
-
-/// Waits (bounded) until the emulator has executed `n` commands.
-fn wait_history(emu: &Ssc32Emulator, n: usize) {
-    let t0 = Instant::now();
-    while emu.with_model(|m| m.history().len()) < n {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "emulator got no command"
-        );
-        std::thread::sleep(Duration::from_millis(1));
+    Ssc32Config {
+        policy: common::SERVO_POLICY,
+        ..Ssc32Config::new(common::servo_limits(), common::home16())
     }
 }
 
-fn pose(pulse: impl Fn(u8) -> u16) -> Vec<ServoTarget> {
-    (0..16)
-        .map(|channel| ServoTarget {
-            channel,
-            pulse_us: pulse(channel),
-        })
-        .collect()
+/// A driver opened with `cfg` on an emulated SSC-32, on a manual clock.
+fn setup_with(cfg: Ssc32Config) -> Rig<Ssc32Model, Ssc32<TTYPort>> {
+    common::on_manual_clock(Ssc32Model::new(), |port| Ssc32::open(port, BAUD, cfg))
+}
+
+fn setup() -> Rig<Ssc32Model, Ssc32<TTYPort>> {
+    setup_with(config())
+}
+
+/// Waits (bounded) until the emulator has executed `n` commands: the SSC-32 answers no move.
+fn wait_history(emu: &Ssc32Emulator, n: usize) {
+    let executed = common::wait_until(emu, Duration::from_secs(5), |m| m.history().len() >= n);
+    assert!(executed, "emulator got no command");
 }
 
 #[test]
@@ -105,16 +76,7 @@ fn sixteen_servos_move_together_and_positions_read_back() -> Result<()> {
     assert!(drv.is_moving()?, "is-moving is true during the move");
     // Halfway: every servo is halfway from 1500 to its target.
     clock.advance(Duration::from_millis(500));
-    let half = emu.with_model(|m| m.pulses());
-    for t in &targets {
-        let expected = (1500 + t.pulse_us) / 2;
-        let got = half[t.channel as usize];
-        assert!(
-            got.abs_diff(expected) <= 1,
-            "channel {}: {got} us at half time, expected {expected}",
-            t.channel
-        );
-    }
+    common::assert_halfway_from_home(&emu.with_model(|m| m.pulses()), &targets, 1);
     assert!(drv.is_moving()?);
     clock.advance(Duration::from_millis(500));
     assert!(!drv.is_moving()?, "is-moving is false after T");
@@ -201,11 +163,9 @@ fn refused_moves_send_nothing() -> Result<()> {
 
 #[test]
 fn timed_move_on_an_unknown_channel_outside_the_home_pose_is_refused() -> Result<()> {
-    let clock: SharedClock = Arc::new(ManualClock::new());
-    let emu = Emulator::spawn_with_clock(Ssc32Model::new(), clock).unwrap();
     let mut cfg = config();
     cfg.home.truncate(4);
-    let mut drv = Ssc32::open(emu.port_name(), BAUD, cfg)?;
+    let (emu, _clock, mut drv) = setup_with(cfg);
     let e = drv
         .group_move(
             &[ServoTarget {
@@ -282,29 +242,17 @@ fn board_clamps_out_of_range_pulses() -> Result<()> {
 
 // ------------------------------------------------------------------ faults
 
-fn bound(policy: &RequestPolicy) -> Duration {
-    policy.worst_case(Retry::Allowed) + Duration::from_millis(500)
-}
-
 #[test]
 fn no_reply_gives_a_timeout_within_the_bound() {
     let (emu, _clock, mut drv) = setup();
     emu.inject(Fault::DropReplies(10));
-    let t0 = Instant::now();
-    let e = drv.is_moving().unwrap_err();
-    assert!(
-        matches!(e, Error::Timeout { attempts: 3, .. }),
-        "expected a timeout after 3 attempts, got {e}"
-    );
-    assert!(
-        t0.elapsed() <= bound(&drv.config().policy),
-        "{:?}",
-        t0.elapsed()
-    );
+    let policy = drv.config().policy;
+    assert_eq!(policy.retries + 1, 3);
+    common::assert_times_out_within_the_bound(&policy, || drv.is_moving());
     let t0 = Instant::now();
     assert!(matches!(drv.version(), Err(Error::Timeout { .. })));
     assert!(matches!(drv.positions(&[0]), Err(Error::Timeout { .. })));
-    assert!(t0.elapsed() <= bound(&drv.config().policy) * 2);
+    assert!(t0.elapsed() <= common::retries_bound(&policy) * 2);
 }
 
 #[test]
@@ -323,23 +271,17 @@ fn one_dropped_reply_is_recovered_by_a_retry() -> Result<()> {
 #[test]
 fn garbage_gives_a_typed_error_after_the_retries() {
     let (emu, _clock, mut drv) = setup();
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(b"x".to_vec()));
-    }
+    common::garbage_on_every_attempt(&emu, b"x");
     let e = drv.is_moving().unwrap_err();
     assert!(
         matches!(&e, Error::BadReply { reason, .. } if reason.contains("78")),
         "{e}"
     );
     // Garbage in a QP reply (a byte no channel can report).
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(vec![7]));
-    }
+    common::garbage_on_every_attempt(&emu, &[7]);
     assert!(matches!(drv.positions(&[0]), Err(Error::BadReply { .. })));
     // Garbage in the version text.
-    for _ in 0..3 {
-        emu.inject(Fault::Garbage(vec![0xFF, 0xFE, b'\r']));
-    }
+    common::garbage_on_every_attempt(&emu, &[0xFF, 0xFE, b'\r']);
     assert!(matches!(drv.version(), Err(Error::BadReply { .. })));
     // And the line recovers.
     assert!(!drv.is_moving().unwrap());
@@ -355,13 +297,9 @@ fn disconnect_gives_disconnected_never_a_hang() {
     let q = drv.is_moving().unwrap_err();
     assert!(matches!(q, Error::Disconnected { .. }), "{q}");
     // Writes fail too (possibly after the kernel buffer takes the first one).
-    let mut moved = Ok(());
-    for _ in 0..3 {
-        moved = drv.group_move(&pose(|_| 1500), Duration::from_millis(100));
-        if moved.is_err() {
-            break;
-        }
-    }
+    let moved = common::first_error_of_three(|| {
+        drv.group_move(&pose(|_| 1500), Duration::from_millis(100))
+    });
     assert!(
         matches!(moved, Err(Error::Disconnected { .. })),
         "{moved:?}"
@@ -375,22 +313,13 @@ fn on_the_wall_clock_is_moving_goes_true_then_false_after_t() -> Result<()> {
     let emu = Emulator::spawn(Ssc32Model::new())?;
     let mut drv = Ssc32::open(emu.port_name(), BAUD, config())?;
     drv.send_home_pose()?;
-    let t0 = Instant::now();
-    drv.group_move(&pose(|_| 1800), Duration::from_millis(300))?;
-    assert!(drv.is_moving()?);
-    while drv.is_moving()? {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the move never ended"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let took = common::timed_move_on_the_wall_clock(
+        &mut drv,
+        &pose(|_| 1800),
+        Duration::from_millis(300),
+    )?;
     // The board cannot finish before T.
-    assert!(
-        t0.elapsed() >= Duration::from_millis(290),
-        "{:?}",
-        t0.elapsed()
-    );
+    assert!(took >= Duration::from_millis(290), "{took:?}");
     assert_eq!(drv.positions(&[0, 15])?, vec![1800, 1800]);
     Ok(())
 }
@@ -399,49 +328,27 @@ fn on_the_wall_clock_is_moving_goes_true_then_false_after_t() -> Result<()> {
 
 #[test]
 fn command_log_keeps_the_newest_commands_within_its_bound_and_counts_the_rest() -> Result<()> {
-    assert_eq!(
-        Ssc32Model::new().history().limit(),
-        LogLimit::Latest(HISTORY)
-    );
-    let clock = Arc::new(ManualClock::new());
-    let model = Ssc32Model::new().with_log_limit(LogLimit::Latest(10));
-    let emu = Emulator::spawn_with_clock(model, clock).unwrap();
-    let mut drv = Ssc32::open(emu.port_name(), BAUD, config())?;
-    let before = emu.with_model(|m| m.history().received());
-    // One pulse query per channel in turn: each is answered, so each has been taken in.
+    let (emu, mut drv, first) = common::servo_log_keeps_the_last_ten_queries(
+        Ssc32Model::new(),
+        HISTORY,
+        |port| Ssc32::open(port, BAUD, config()),
+        |channel| Ssc32Command::QueryPulse(vec![channel]),
+    )?;
     let n = HISTORY as u64 + 50;
-    for i in 0..n {
-        drv.positions(&[(i % 16) as u8])?;
-    }
-    let log = emu.with_model(|m| m.history().clone());
-    assert_eq!(log.len(), 10);
-    assert_eq!(log.received(), before + n);
-    assert_eq!(log.dropped(), before + n - 10);
-    let expected: Vec<Ssc32Command> = (n - 10..n)
-        .map(|i| Ssc32Command::QueryPulse(vec![(i % 16) as u8]))
-        .collect();
-    assert_eq!(log.to_vec(), expected, "the newest 10, oldest first");
     // Unbounded from now on: every later command is kept, none dropped.
     emu.with_model(|m| m.set_log_limit(LogLimit::Unbounded));
     for i in 0..n {
         drv.positions(&[(i % 16) as u8])?;
     }
-    let log = emu.with_model(|m| m.history().clone());
+    let log = common::log_of(&emu);
     assert_eq!(log.len() as u64, 10 + n);
-    assert_eq!(log.dropped(), before + n - 10);
+    assert_eq!(log.dropped(), first.dropped());
     Ok(())
 }
 
 #[test]
 fn default_history_bound_holds_after_many_commands() -> Result<()> {
     let (emu, _clock, mut drv) = setup();
-    let n = HISTORY as u64 * 2 + 7;
-    for _ in 0..n {
-        drv.is_moving()?;
-    }
-    let log = emu.with_model(|m| m.history().clone());
-    assert_eq!(log.len(), HISTORY);
-    assert_eq!(log.dropped(), log.received() - HISTORY as u64);
-    assert!(log.received() >= n);
+    common::servo_log_stays_within(&emu, &mut drv, HISTORY)?;
     Ok(())
 }

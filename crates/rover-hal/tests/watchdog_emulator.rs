@@ -1,11 +1,15 @@
 //! The host-side watchdog, measured with the RoboClaw emulator.
 
+mod common;
+
+use common::Rig;
 use rover_hal::emulator::roboclaw::RoboClawModel;
-use rover_hal::emulator::{Emulator, Fault, ManualClock};
+use rover_hal::emulator::{Emulator, Fault};
 use rover_hal::motor::MotorController;
 use rover_hal::motor::roboclaw::{RoboClaw, RoboClawConfig};
 use rover_hal::transport::RequestPolicy;
 use rover_hal::watchdog::{Watchdog, WatchdogStatus, spawn_watchdog};
+use serialport::TTYPort;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -24,11 +28,16 @@ fn config() -> RoboClawConfig {
     }
 }
 
+/// A driver (the [`config`]) on an emulated RoboClaw at 0x80, on a manual clock.
+fn setup() -> Rig<RoboClawModel, RoboClaw<TTYPort>> {
+    common::on_manual_clock(RoboClawModel::new(0x80), |port| {
+        RoboClaw::open(port, 38400, config())
+    })
+}
+
 #[test]
 fn stops_the_motors_when_commands_stop_coming() {
-    let clock = Arc::new(ManualClock::new());
-    let emu = Emulator::spawn_with_clock(RoboClawModel::new(0x80), clock.clone()).unwrap();
-    let rc = RoboClaw::open(emu.port_name(), 38400, config()).unwrap();
+    let (emu, clock, rc) = setup();
     let mut wd = Watchdog::new(rc, Duration::from_millis(300), clock.clone());
     assert_eq!(wd.poll(), WatchdogStatus::Idle);
     wd.set_duty(0.5, 0.5).unwrap();
@@ -67,15 +76,9 @@ fn background_thread_stops_the_motors_in_wall_time() {
     let t0 = Instant::now();
     wd.lock().unwrap().set_duty(0.4, -0.4).unwrap();
     assert_eq!(emu.with_model(|m| m.state.duty), [13107, -13107]);
-    let mut stopped_after = None;
-    while t0.elapsed() < Duration::from_secs(2) {
-        if emu.with_model(|m| m.state.duty == [0, 0]) {
-            stopped_after = Some(t0.elapsed());
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    let after = stopped_after.expect("the watchdog never stopped the motors");
+    let stopped = common::wait_until(&emu, Duration::from_secs(2), |m| m.state.duty == [0, 0]);
+    let after = t0.elapsed();
+    assert!(stopped, "the watchdog never stopped the motors");
     assert!(after >= timeout, "stopped too early: {after:?}");
     assert!(
         after < timeout + Duration::from_millis(500),
@@ -86,9 +89,7 @@ fn background_thread_stops_the_motors_in_wall_time() {
 
 #[test]
 fn after_repeated_timeouts_a_stop_is_commanded_as_soon_as_the_port_allows() {
-    let clock = Arc::new(ManualClock::new());
-    let emu = Emulator::spawn_with_clock(RoboClawModel::new(0x80), clock.clone()).unwrap();
-    let rc = RoboClaw::open(emu.port_name(), 38400, config()).unwrap();
+    let (emu, clock, rc) = setup();
     let mut wd = Watchdog::new(rc, Duration::from_secs(10), clock.clone());
     wd.set_duty(0.5, 0.5).unwrap();
     // The device goes deaf for a while: the command and the immediate stop both fail.
@@ -103,9 +104,7 @@ fn after_repeated_timeouts_a_stop_is_commanded_as_soon_as_the_port_allows() {
 
 #[test]
 fn after_a_disconnect_the_stop_keeps_failing_without_hanging() {
-    let clock = Arc::new(ManualClock::new());
-    let mut emu = Emulator::spawn_with_clock(RoboClawModel::new(0x80), clock.clone()).unwrap();
-    let rc = RoboClaw::open(emu.port_name(), 38400, config()).unwrap();
+    let (mut emu, clock, rc) = setup();
     let mut wd = Watchdog::new(rc, Duration::from_millis(100), clock.clone());
     wd.set_duty(0.5, 0.5).unwrap();
     emu.disconnect();
