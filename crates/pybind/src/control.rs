@@ -296,7 +296,8 @@ impl PyRoverConfig {
     }
 
     /// `[controller]` (with `drive_speed` from `[drive]`): `drive_speed`, `stop_settle_s`,
-    /// `settle_s`, `max_deployments`, `leg_cycles_per_deployment`, `drive_refresh_s`.
+    /// `settle_s`, `max_deployments`, `leg_cycles_per_deployment`, `drive_refresh_s`,
+    /// `confirm_stuck_s`, `escalation_cycles`, `restall_window_s`, `restall_confirm_s`.
     #[getter]
     fn controller<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         params_dict(py, &self.inner.controller)
@@ -365,6 +366,10 @@ fn params_dict<'py>(py: Python<'py>, p: &ReconfigParams) -> PyResult<Bound<'py, 
     d.set_item("max_deployments", p.max_deployments)?;
     d.set_item("leg_cycles_per_deployment", p.leg_cycles_per_deployment)?;
     d.set_item("drive_refresh_s", p.drive_refresh_s)?;
+    d.set_item("confirm_stuck_s", p.confirm_stuck_s)?;
+    d.set_item("escalation_cycles", p.escalation_cycles)?;
+    d.set_item("restall_window_s", p.restall_window_s)?;
+    d.set_item("restall_confirm_s", p.restall_confirm_s)?;
     Ok(d)
 }
 
@@ -474,20 +479,27 @@ pub struct PyReconfigController {
     inner: ReconfigController,
 }
 
-// The Python default of `confirm_stuck_s` is written as a literal (so that it shows in the
-// signature); it must stay rover-hal's.
+// The Python defaults of `confirm_stuck_s`, `restall_window_s` and `restall_confirm_s` are
+// written as literals (so that they show in the signature); they must stay rover-hal's.
 const _: () = assert!(rover_hal::reconfig::DEFAULT_CONFIRM_STUCK_S == 4.0);
+const _: () = assert!(rover_hal::reconfig::DEFAULT_RESTALL_WINDOW_S == 8.0);
+const _: () = assert!(rover_hal::reconfig::DEFAULT_RESTALL_CONFIRM_S == 2.0);
 
 #[pymethods]
 impl PyReconfigController {
     /// A controller walking with `gait`; the defaults are rover-hal's (`drive_speed` 0.5,
     /// 2 s settle times, at most 8 deployments before giving up, legs deployed once Stuck
     /// verdicts have held for `confirm_stuck_s` = 4 s; 0 deploys on the first, as the thesis).
+    /// A re-stall (Stuck again within `restall_window_s` = 8 s of a retraction, no Moving
+    /// verdict since) confirms after `restall_confirm_s` = 2 s; `restall_window_s = 0` turns
+    /// that off. `escalation_cycles` (default 0) lets a deployment after failed ones play up
+    /// to that many more leg cycles, one more per failure.
     #[new]
     #[pyo3(signature = (
         gait, max_deployments = 8, drive_speed = 0.5, *, stop_settle_s = 2.0, settle_s = 2.0,
         leg_cycles_per_deployment = 1, drive_refresh_s = 0.5,
-        confirm_stuck_s = 4.0
+        confirm_stuck_s = 4.0, escalation_cycles = 0, restall_window_s = 8.0,
+        restall_confirm_s = 2.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -500,6 +512,9 @@ impl PyReconfigController {
         leg_cycles_per_deployment: u32,
         drive_refresh_s: f64,
         confirm_stuck_s: f64,
+        escalation_cycles: u32,
+        restall_window_s: f64,
+        restall_confirm_s: f64,
     ) -> PyResult<Self> {
         let params = ReconfigParams {
             drive_speed,
@@ -509,6 +524,9 @@ impl PyReconfigController {
             leg_cycles_per_deployment,
             drive_refresh_s,
             confirm_stuck_s,
+            escalation_cycles,
+            restall_window_s,
+            restall_confirm_s,
         };
         let inner =
             ReconfigController::new(params, gait.inner.leg_cycle()).map_err(|e| hal_err(py, e))?;
@@ -701,18 +719,42 @@ mod tests {
         with_py(|py| {
             let g = Py::new(py, PyGait::builtin(py, "six-leg").unwrap()).unwrap();
             // with the default confirmation (4 s), one Stuck verdict does not stop the wheels
-            let mut held =
-                PyReconfigController::py_new(py, g.borrow(py), 8, 0.5, 2.0, 2.0, 1, 0.5, 4.0)
-                    .unwrap();
+            let mut held = PyReconfigController::py_new(
+                py,
+                g.borrow(py),
+                8,
+                0.5,
+                2.0,
+                2.0,
+                1,
+                0.5,
+                4.0,
+                0,
+                8.0,
+                2.0,
+            )
+            .unwrap();
             held.start(py, 0.0).unwrap();
             let blip = Py::new(py, PyVerdict::py_new(py, "stuck", 3.0).unwrap()).unwrap();
             let actions = held.on_verdict(py, blip.borrow(py)).unwrap();
             assert!(actions.iter().all(|a| a.kind() != "stop_wheels"));
             assert_eq!(held.mode(), "driving");
             // without it (0 s: the thesis), the first Stuck verdict does
-            let mut c =
-                PyReconfigController::py_new(py, g.borrow(py), 8, 0.5, 2.0, 2.0, 1, 0.5, 0.0)
-                    .unwrap();
+            let mut c = PyReconfigController::py_new(
+                py,
+                g.borrow(py),
+                8,
+                0.5,
+                2.0,
+                2.0,
+                1,
+                0.5,
+                0.0,
+                0,
+                0.0,
+                0.0,
+            )
+            .unwrap();
             assert_eq!(c.mode(), "idle");
             let started = c.start(py, 0.0).unwrap();
             assert!(started.iter().any(|a| a.kind() == "drive"));
@@ -722,7 +764,20 @@ mod tests {
             assert_eq!(c.mode(), "stopping_wheels");
             let log = c.transitions(py).unwrap();
             assert_eq!(log.len(), 2);
-            let bad = PyReconfigController::py_new(py, g.borrow(py), 0, 0.5, 2.0, 2.0, 1, 0.5, 4.0);
+            let bad = PyReconfigController::py_new(
+                py,
+                g.borrow(py),
+                0,
+                0.5,
+                2.0,
+                2.0,
+                1,
+                0.5,
+                4.0,
+                0,
+                8.0,
+                2.0,
+            );
             assert_eq!(class_name(py, &bad.err().unwrap()), "ConfigError");
         });
     }

@@ -370,6 +370,12 @@ struct RawController {
     drive_refresh_s: Option<f64>,
     #[serde(default)]
     confirm_stuck_s: Option<f64>,
+    #[serde(default)]
+    escalation_cycles: Option<u32>,
+    #[serde(default)]
+    restall_window_s: Option<f64>,
+    #[serde(default)]
+    restall_confirm_s: Option<f64>,
 }
 
 fn field_err(field: &str, msg: impl fmt::Display) -> Error {
@@ -734,6 +740,15 @@ impl RawController {
             confirm_stuck_s: check_seconds(
                 "controller.confirm_stuck_s",
                 self.confirm_stuck_s.unwrap_or(d.confirm_stuck_s),
+            )?,
+            escalation_cycles: self.escalation_cycles.unwrap_or(d.escalation_cycles),
+            restall_window_s: check_seconds(
+                "controller.restall_window_s",
+                self.restall_window_s.unwrap_or(d.restall_window_s),
+            )?,
+            restall_confirm_s: check_seconds(
+                "controller.restall_confirm_s",
+                self.restall_confirm_s.unwrap_or(d.restall_confirm_s),
             )?,
         };
         params.validate()?;

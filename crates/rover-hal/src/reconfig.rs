@@ -24,12 +24,26 @@
 //!   Unknown verdicts more than [`STUCK_GAP_FRACTION`] of the confirmation time after the last
 //!   Stuck one break the run and the count starts again; shorter flickers are ridden out. `0`
 //!   reproduces the thesis: the first Stuck verdict deploys. See [`DEFAULT_CONFIRM_STUCK_S`] for
-//!   how the default was chosen.
+//!   how the default was chosen. The thesis's controller is [`ReconfigParams::thesis`].
 //! - A deployment stops the wheels, waits [`ReconfigParams::stop_settle_s`], then plays the
 //!   gait's leg cycle pose by pose (deploy, steps, retract: one pose action per call, each held for
-//!   its duration), [`ReconfigParams::leg_cycles_per_deployment`] times, then asks for a detector
-//!   reset and drives again. Verdicts for frames older than the end of the cycle plus
-//!   [`ReconfigParams::settle_s`] are ignored.
+//!   its duration), [`ReconfigParams::leg_cycles_per_deployment`] times (more with escalation,
+//!   below), then asks for a detector reset and drives again. Verdicts for frames older than
+//!   the end of the cycle plus [`ReconfigParams::settle_s`] are ignored.
+//! - **Re-stalls** (not in the thesis): a run of Stuck verdicts that begins within
+//!   [`ReconfigParams::restall_window_s`] of the legs retracting, with no Moving verdict since,
+//!   means the last deployment did not get the rover out (the terrain is known to be bad): it
+//!   confirms (deploys, or gives up) after [`ReconfigParams::restall_confirm_s`] (default
+//!   [`DEFAULT_RESTALL_CONFIRM_S`], 2 s) instead of the whole confirmation time. On the twin
+//!   that takes 2 s off each further deployment in a dune or at an obstacle (the detector's
+//!   `tau`, 5 s after its reset, is the rest of a re-stall's cost); a rover that is free after
+//!   the retraction says Moving first and keeps the whole confirmation time. Window `0` turns
+//!   it off.
+//! - **Escalation** (off by default): with [`ReconfigParams::escalation_cycles`] `n > 0`, the
+//!   `k`-th deployment without regained mobility plays `min(k - 1, n)` leg cycles more than
+//!   [`ReconfigParams::leg_cycles_per_deployment`]. On the twin it saves a re-stall where the
+//!   terrain needs more pushes (the 12 cm dune: 9 s) but plays a cycle the wheels did not need
+//!   where one more push was enough (the obstacle: 32-40 s of leg time), so it stays off.
 //! - A [`VerdictKind::Moving`] verdict resets the count of deployments without regained
 //!   mobility; when a Stuck verdict comes with [`ReconfigParams::max_deployments`] such
 //!   deployments behind, the controller stops the wheels and gives up (progress discontinued,
@@ -80,6 +94,19 @@ use crate::{Error, Result};
 /// allowance: 1), at the cost of 4 s more before the legs deploy (after about `tau` = 5 s).
 pub const DEFAULT_CONFIRM_STUCK_S: f64 = 4.0;
 
+/// Seconds after a retraction within which a new run of Stuck verdicts counts as a re-stall:
+/// the default of [`ReconfigParams::restall_window_s`]. The detector has no reference for
+/// `tau` (5 s by default) after the reset that follows a leg cycle, so a re-stall's first Stuck
+/// verdict comes about 5 s after the retraction; 8 s leaves 3 s for Unknown frames.
+pub const DEFAULT_RESTALL_WINDOW_S: f64 = 8.0;
+
+/// The confirmation time of a re-stall: the default of [`ReconfigParams::restall_confirm_s`].
+/// Chosen on the twin (rover-sim's README has the figures): the first judged verdicts of 192
+/// drives of plain floor from rest (what a rover that is free after its legs retracted sees)
+/// were Stuck in 4, for at most 0.9 s before a Moving verdict; 0 would have deployed in those
+/// 4, 2 s has more than twice that margin and saves 2 s of each re-stall's 4 s.
+pub const DEFAULT_RESTALL_CONFIRM_S: f64 = 2.0;
+
 /// The longest stretch without a Stuck verdict that does not break a run being confirmed, as
 /// a fraction of the confirmation time (0.4 s of the default 4 s: up to 3 frames at 10 fps).
 /// Sensor noise makes a stuck rover's verdicts flicker to Moving now and then (on the twin at
@@ -119,6 +146,23 @@ pub struct ReconfigParams {
     /// [`DEFAULT_CONFIRM_STUCK_S`] (4 s, chosen on the twin); 0 deploys on the first Stuck
     /// verdict, as the thesis does. Finite and `>= 0`.
     pub confirm_stuck_s: f64,
+    /// Escalation: a deployment that follows failed ones (no Moving verdict since, see
+    /// [`ReconfigController::failed_deployments`]) plays one leg cycle more for each of them, up
+    /// to this many more than [`ReconfigParams::leg_cycles_per_deployment`]. Default 0 (no
+    /// escalation: on the twin it costs more leg time than it saves, see the
+    /// [module docs](self)). The sum with `leg_cycles_per_deployment` must fit a `u32`.
+    pub escalation_cycles: u32,
+    /// Seconds after the legs retracted within which a new run of Stuck verdicts is a re-stall
+    /// (if no Moving verdict came in between: the terrain is known to be bad) and confirms
+    /// after [`ReconfigParams::restall_confirm_s`] instead of
+    /// [`ReconfigParams::confirm_stuck_s`]; measured from the retraction to the run's first
+    /// Stuck verdict's frame. Default [`DEFAULT_RESTALL_WINDOW_S`] (8 s); 0 turns the rule off
+    /// (the thesis). Finite and `>= 0`.
+    pub restall_window_s: f64,
+    /// The confirmation time of a re-stall (see [`ReconfigParams::restall_window_s`]); the
+    /// shorter of it and the confirmation time applies. Default [`DEFAULT_RESTALL_CONFIRM_S`]
+    /// (2 s); 0 deploys on the re-stall's first Stuck verdict. Finite and `>= 0`.
+    pub restall_confirm_s: f64,
 }
 
 impl Default for ReconfigParams {
@@ -131,11 +175,33 @@ impl Default for ReconfigParams {
             leg_cycles_per_deployment: 1,
             drive_refresh_s: 0.5,
             confirm_stuck_s: DEFAULT_CONFIRM_STUCK_S,
+            escalation_cycles: 0,
+            restall_window_s: DEFAULT_RESTALL_WINDOW_S,
+            restall_confirm_s: DEFAULT_RESTALL_CONFIRM_S,
         }
     }
 }
 
 impl ReconfigParams {
+    /// The thesis's controller: the defaults with no confirmation time (the first Stuck verdict
+    /// deploys), no re-stall rule and no escalation (one leg cycle per deployment).
+    ///
+    /// ```
+    /// use rover_hal::reconfig::ReconfigParams;
+    /// let p = ReconfigParams::thesis();
+    /// assert_eq!((p.confirm_stuck_s, p.restall_window_s, p.escalation_cycles), (0.0, 0.0, 0));
+    /// assert_eq!(p.leg_cycles_per_deployment, 1);
+    /// ```
+    pub fn thesis() -> Self {
+        ReconfigParams {
+            confirm_stuck_s: 0.0,
+            escalation_cycles: 0,
+            restall_window_s: 0.0,
+            restall_confirm_s: 0.0,
+            ..ReconfigParams::default()
+        }
+    }
+
     /// `Ok` if every field is in range; else [`Error::Config`] naming the field.
     pub fn validate(&self) -> Result<()> {
         let s = self.drive_speed;
@@ -149,6 +215,8 @@ impl ReconfigParams {
             ("settle_s", self.settle_s),
             ("drive_refresh_s", self.drive_refresh_s),
             ("confirm_stuck_s", self.confirm_stuck_s),
+            ("restall_window_s", self.restall_window_s),
+            ("restall_confirm_s", self.restall_confirm_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::Config(format!(
@@ -165,6 +233,17 @@ impl ReconfigParams {
             return Err(Error::Config(
                 "leg_cycles_per_deployment = 0: must be at least 1".into(),
             ));
+        }
+        if self
+            .leg_cycles_per_deployment
+            .checked_add(self.escalation_cycles)
+            .is_none()
+        {
+            return Err(Error::Config(format!(
+                "escalation_cycles = {}: with leg_cycles_per_deployment = {} more cycles than a \
+                 u32 counts",
+                self.escalation_cycles, self.leg_cycles_per_deployment
+            )));
         }
         Ok(())
     }
@@ -321,6 +400,8 @@ pub enum Cause {
         verdict_time: f64,
         /// Consecutive deployments without regained mobility, this one included.
         deployment: u32,
+        /// Leg cycles this deployment plays.
+        cycles: u32,
     },
     /// The wheels had [`ReconfigParams::stop_settle_s`] to stop; the legs start.
     WheelsStopped,
@@ -360,9 +441,11 @@ impl fmt::Display for Cause {
             Cause::Stuck {
                 verdict_time,
                 deployment,
+                cycles,
             } => write!(
                 f,
-                "stuck (frame at {verdict_time:.3} s): deployment {deployment} of the legs"
+                "stuck (frame at {verdict_time:.3} s): deployment {deployment} of the legs, \
+                 {cycles} leg cycle(s)"
             ),
             Cause::WheelsStopped => write!(f, "wheels stopped"),
             Cause::LegsDeployed => write!(f, "legs deployed"),
@@ -428,6 +511,10 @@ pub struct ReconfigController {
     pose_pos: usize,
     /// 1-based leg cycle within the current deployment.
     leg_cycle: u32,
+    /// Leg cycles the current deployment plays.
+    cycles: u32,
+    /// When the legs last retracted, while no Moving verdict has come since.
+    retracted_at: Option<f64>,
     /// Consecutive deployments without regained mobility.
     failed: u32,
     /// Deployments since construction.
@@ -462,6 +549,8 @@ impl ReconfigController {
             judge_after: f64::INFINITY,
             pose_pos: 0,
             leg_cycle: 0,
+            cycles: 0,
+            retracted_at: None,
             failed: 0,
             total: 0,
             last_drive: f64::NEG_INFINITY,
@@ -636,10 +725,12 @@ impl ReconfigController {
         if verdict.kind == VerdictKind::Stuck {
             let since = *self.stuck_since.get_or_insert(verdict_time);
             self.last_stuck = verdict_time;
-            if verdict_time - since < self.confirm_stuck_s {
+            if verdict_time - since < self.confirmation_for(since) {
                 return;
             }
-        } else if verdict_time - self.last_stuck > self.confirm_stuck_s * STUCK_GAP_FRACTION {
+        } else if let Some(since) = self.stuck_since
+            && verdict_time - self.last_stuck > self.confirmation_for(since) * STUCK_GAP_FRACTION
+        {
             self.stuck_since = None;
         }
         match verdict.kind {
@@ -648,6 +739,7 @@ impl ReconfigController {
                 if self.failed > 0 {
                     let after = self.failed;
                     self.failed = 0;
+                    self.retracted_at = None;
                     self.transition(
                         now,
                         Mode::Driving,
@@ -677,12 +769,16 @@ impl ReconfigController {
                 self.failed += 1;
                 self.total = self.total.saturating_add(1);
                 self.leg_cycle = 1;
+                let p = &self.params;
+                self.cycles =
+                    p.leg_cycles_per_deployment + (self.failed - 1).min(p.escalation_cycles);
                 self.transition(
                     now,
                     Mode::StoppingWheels,
                     Cause::Stuck {
                         verdict_time,
                         deployment: self.failed,
+                        cycles: self.cycles,
                     },
                 );
                 out.push(Action::StopWheels);
@@ -743,7 +839,7 @@ impl ReconfigController {
             self.play_pose(now, cause, out);
             return true;
         }
-        if self.leg_cycle < self.params.leg_cycles_per_deployment {
+        if self.leg_cycle < self.cycles {
             self.leg_cycle += 1;
             self.transition(
                 now,
@@ -777,7 +873,25 @@ impl ReconfigController {
         });
     }
 
+    /// The confirmation time of a run of Stuck verdicts that began at frame time `since`: the
+    /// re-stall's if the run began within the window after a retraction with no Moving verdict
+    /// since, else the ordinary one.
+    fn confirmation_for(&self, since: f64) -> f64 {
+        let p = &self.params;
+        match self.retracted_at {
+            Some(r)
+                if self.failed > 0
+                    && p.restall_window_s > 0.0
+                    && since - r <= p.restall_window_s =>
+            {
+                p.restall_confirm_s.min(self.confirm_stuck_s)
+            }
+            _ => self.confirm_stuck_s,
+        }
+    }
+
     fn back_to_wheels(&mut self, now: f64, cause: Cause, out: &mut Vec<Action>) {
+        self.retracted_at = (cause == Cause::LegsRetracted).then_some(now);
         self.stuck_since = None;
         self.transition(now, Mode::Driving, cause);
         self.judge_after = now + self.params.settle_s;

@@ -18,6 +18,9 @@ fn params() -> ReconfigParams {
         leg_cycles_per_deployment: 1,
         drive_refresh_s: 0.0,
         confirm_stuck_s: 0.0,
+        escalation_cycles: 0,
+        restall_window_s: 0.0,
+        restall_confirm_s: 0.0,
     }
 }
 
@@ -171,7 +174,8 @@ fn stuck_stops_deploys_steps_retracts_and_drives() {
         log[1].cause,
         Cause::Stuck {
             verdict_time: 10.0,
-            deployment: 1
+            deployment: 1,
+            cycles: 1
         }
     );
     assert_eq!(log[2].cause, Cause::WheelsStopped);
@@ -533,7 +537,7 @@ fn non_finite_times_and_bad_params_are_typed_errors() {
         ));
     }
     assert_eq!(c.mode(), Mode::Idle);
-    let bad: [(ReconfigParams, &str); 8] = [
+    let bad: [(ReconfigParams, &str); 13] = [
         (
             ReconfigParams {
                 drive_speed: 0.0,
@@ -589,6 +593,42 @@ fn non_finite_times_and_bad_params_are_typed_errors() {
                 ..params()
             },
             "leg_cycles_per_deployment",
+        ),
+        (
+            ReconfigParams {
+                leg_cycles_per_deployment: 3,
+                escalation_cycles: u32::MAX,
+                ..params()
+            },
+            "escalation_cycles",
+        ),
+        (
+            ReconfigParams {
+                restall_window_s: -1.0,
+                ..params()
+            },
+            "restall_window_s",
+        ),
+        (
+            ReconfigParams {
+                restall_window_s: f64::INFINITY,
+                ..params()
+            },
+            "restall_window_s",
+        ),
+        (
+            ReconfigParams {
+                restall_confirm_s: f64::NAN,
+                ..params()
+            },
+            "restall_confirm_s",
+        ),
+        (
+            ReconfigParams {
+                restall_confirm_s: -0.5,
+                ..params()
+            },
+            "restall_confirm_s",
         ),
     ];
     for (p, field) in bad {
@@ -701,7 +741,8 @@ fn a_held_stuck_deploys_after_the_confirmation_time() {
         t.cause,
         Cause::Stuck {
             verdict_time: 11.5,
-            deployment: 1
+            deployment: 1,
+            cycles: 1
         }
     );
     // The rest of the cycle is unchanged: the legs go out after the stop's settle time.
@@ -835,4 +876,320 @@ fn bad_confirmation_times_are_refused() {
             .with_confirm_stuck_s(-1.0)
             .is_err()
     );
+}
+
+/// Plays the deployment under way (ticking every 0.5 s) until the controller drives again;
+/// returns the time driving resumed and the leg cycles played (deploy pose 0 sent).
+fn play_out(c: &mut ReconfigController, mut t: f64) -> (f64, usize) {
+    let mut cycles = 0;
+    while c.mode() != Mode::Driving {
+        t += 0.5;
+        cycles += c
+            .tick(t)
+            .unwrap()
+            .iter()
+            .filter(|a| matches!(a, Action::DeployLegs { pose: 0, .. }))
+            .count();
+        assert!(t < 10_000.0, "the deployment never ends");
+    }
+    (t, cycles)
+}
+
+/// Deploys on a Stuck verdict at `t` (no confirmation) and plays the deployment out; returns
+/// when driving resumed and the cycles played.
+fn deploy(c: &mut ReconfigController, t: f64) -> (f64, usize) {
+    assert_eq!(verdict(c, VerdictKind::Stuck, t), [Action::StopWheels]);
+    play_out(c, t)
+}
+
+#[test]
+fn escalation_adds_a_cycle_per_failed_deployment_up_to_its_bound() {
+    let mut c = ctl(ReconfigParams {
+        max_deployments: 8,
+        escalation_cycles: 2,
+        ..params()
+    });
+    c.start(0.0).unwrap();
+    let mut t = 5.0;
+    let mut played = Vec::new();
+    for _ in 0..5 {
+        let (back, cycles) = deploy(&mut c, t);
+        played.push(cycles);
+        t = back + 2.0;
+    }
+    assert_eq!(played, [1, 2, 3, 3, 3]);
+    let logged: Vec<(u32, u32)> = c
+        .transitions()
+        .iter()
+        .filter_map(|tr| match tr.cause {
+            Cause::Stuck {
+                deployment, cycles, ..
+            } => Some((deployment, cycles)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(logged, [(1, 1), (2, 2), (3, 3), (4, 3), (5, 3)]);
+    // Each cycle of a deployment stops the wheels before its poses (9 s a cycle here).
+    // A Moving verdict (mobility regained) starts the escalation again.
+    assert!(verdict(&mut c, VerdictKind::Moving, t).is_empty());
+    assert_eq!(c.failed_deployments(), 0);
+    let (_, cycles) = deploy(&mut c, t + 1.0);
+    assert_eq!(cycles, 1);
+}
+
+#[test]
+fn escalation_starts_from_the_cycles_per_deployment() {
+    let mut c = ctl(ReconfigParams {
+        max_deployments: 8,
+        leg_cycles_per_deployment: 2,
+        escalation_cycles: 1,
+        ..params()
+    });
+    c.start(0.0).unwrap();
+    let (back, first) = deploy(&mut c, 5.0);
+    let (back, second) = deploy(&mut c, back + 2.0);
+    let (_, third) = deploy(&mut c, back + 2.0);
+    assert_eq!([first, second, third], [2, 3, 3]);
+}
+
+#[test]
+fn without_escalation_every_deployment_plays_the_same_cycles() {
+    // The thesis's preset (and the default): failed deployments change nothing.
+    for cycles_per in [1, 2] {
+        let mut c = ctl(ReconfigParams {
+            max_deployments: 8,
+            leg_cycles_per_deployment: cycles_per,
+            ..params()
+        });
+        c.start(0.0).unwrap();
+        let mut t = 5.0;
+        for _ in 0..4 {
+            let (back, cycles) = deploy(&mut c, t);
+            assert_eq!(cycles, cycles_per as usize);
+            t = back + 2.0;
+        }
+        assert_eq!(c.failed_deployments(), 4);
+    }
+}
+
+/// A controller with a 4 s confirmation and the re-stall rule (`window`, `confirm`), that has
+/// played one deployment (confirmed from 10 s to 14 s): returns it and the time driving
+/// resumed (23 s: 2 s stop settle and the 7 s cycle; verdicts count from 24 s).
+fn after_one_deployment(window: f64, confirm: f64) -> (ReconfigController, f64) {
+    let mut c = ReconfigController::new(
+        ReconfigParams {
+            max_deployments: 8,
+            restall_window_s: window,
+            restall_confirm_s: confirm,
+            ..params()
+        },
+        small_cycle(),
+    )
+    .unwrap()
+    .with_confirm_stuck_s(4.0)
+    .unwrap();
+    c.start(0.0).unwrap();
+    assert!(verdict(&mut c, VerdictKind::Stuck, 10.0).is_empty());
+    assert!(verdict(&mut c, VerdictKind::Stuck, 13.9).is_empty());
+    assert_eq!(
+        verdict(&mut c, VerdictKind::Stuck, 14.0),
+        [Action::StopWheels]
+    );
+    let (back, _) = play_out(&mut c, 14.0);
+    assert_eq!(back, 23.0);
+    (c, back)
+}
+
+/// Feeds Stuck verdicts every 0.1 s from `from`; returns the frame time of the one that
+/// stopped the wheels (within 10 s), if any.
+fn stuck_until_stop(c: &mut ReconfigController, from: f64) -> Option<f64> {
+    (0..100).map(|i| from + f64::from(i) * 0.1).find(|&t| {
+        let a = verdict(c, VerdictKind::Stuck, t);
+        assert!(a.iter().all(|a| !a.is_leg_action()));
+        a.contains(&Action::StopWheels)
+    })
+}
+
+fn close(a: Option<f64>, b: f64) -> bool {
+    a.is_some_and(|a| (a - b).abs() < 1e-9)
+}
+
+#[test]
+fn a_restall_within_the_window_confirms_at_once() {
+    // The detector has no reference for a while after its reset: Unknown, then Stuck 5 s after
+    // the retraction, within the 8 s window.
+    let (mut c, back) = after_one_deployment(8.0, 0.0);
+    for i in 0..40 {
+        assert!(
+            verdict(
+                &mut c,
+                VerdictKind::Unknown,
+                back + 1.0 + f64::from(i) * 0.1
+            )
+            .is_empty()
+        );
+    }
+    assert_eq!(
+        verdict(&mut c, VerdictKind::Stuck, back + 5.0),
+        [Action::StopWheels]
+    );
+    assert_eq!(c.failed_deployments(), 2);
+    assert!(matches!(
+        c.transitions().last().unwrap().cause,
+        Cause::Stuck { deployment: 2, .. }
+    ));
+}
+
+#[test]
+fn a_restall_with_a_short_confirmation_waits_for_it() {
+    let (mut c, back) = after_one_deployment(8.0, 1.0);
+    let stopped = stuck_until_stop(&mut c, back + 5.0);
+    assert!(close(stopped, back + 6.0), "{stopped:?}");
+    // The shorter of the two applies: a re-stall confirmation above the ordinary one is cut.
+    let (mut c, back) = after_one_deployment(8.0, 10.0);
+    let stopped = stuck_until_stop(&mut c, back + 5.0);
+    assert!(close(stopped, back + 9.0), "{stopped:?}");
+}
+
+#[test]
+fn a_stall_outside_the_window_or_after_moving_needs_the_whole_confirmation() {
+    // The run begins 9 s after the retraction: outside the 8 s window.
+    let (mut c, back) = after_one_deployment(8.0, 0.0);
+    let stopped = stuck_until_stop(&mut c, back + 9.0);
+    assert!(close(stopped, back + 13.0), "{stopped:?}");
+    // The run began 8 s after, within the window: it keeps the short confirmation as it goes on.
+    let (mut c, back) = after_one_deployment(8.0, 1.0);
+    let stopped = stuck_until_stop(&mut c, back + 8.0);
+    assert!(close(stopped, back + 9.0), "{stopped:?}");
+    // A Moving verdict in between: the terrain is not known to be bad any more.
+    let (mut c, back) = after_one_deployment(8.0, 0.0);
+    assert!(verdict(&mut c, VerdictKind::Moving, back + 5.0).is_empty());
+    assert_eq!(c.failed_deployments(), 0);
+    let stopped = stuck_until_stop(&mut c, back + 5.5);
+    assert!(close(stopped, back + 9.5), "{stopped:?}");
+    // A window of 0 turns the rule off (the thesis; the default of `ReconfigParams` is below).
+    let (mut c, back) = after_one_deployment(0.0, 0.0);
+    let stopped = stuck_until_stop(&mut c, back + 5.0);
+    assert!(close(stopped, back + 9.0), "{stopped:?}");
+}
+
+#[test]
+fn a_broken_restall_run_needs_the_whole_confirmation_once_the_window_is_over() {
+    // Confirmation 2 s for re-stalls (gap allowance 0.2 s): a run from 5 s to 6 s is broken by
+    // 0.5 s of Unknown; the next one begins 6.5 s after the retraction (still in the 7 s
+    // window, 2 s) and then one at 7.5 s (outside: 4 s).
+    let (mut c, back) = after_one_deployment(7.0, 2.0);
+    assert!(stuck_until_stop_for(&mut c, back + 5.0, 10).is_none());
+    assert!(verdict(&mut c, VerdictKind::Unknown, back + 6.5).is_empty());
+    assert_eq!(c.stuck_since(), None);
+    assert!(stuck_until_stop_for(&mut c, back + 6.6, 5).is_none());
+    assert!(verdict(&mut c, VerdictKind::Unknown, back + 7.4).is_empty());
+    assert_eq!(c.stuck_since(), None);
+    let stopped = stuck_until_stop(&mut c, back + 7.5);
+    assert!(close(stopped, back + 11.5), "{stopped:?}");
+}
+
+/// Like [`stuck_until_stop`], but only `n` verdicts.
+fn stuck_until_stop_for(c: &mut ReconfigController, from: f64, n: i32) -> Option<f64> {
+    (0..n)
+        .map(|i| from + f64::from(i) * 0.1)
+        .find(|&t| verdict(c, VerdictKind::Stuck, t).contains(&Action::StopWheels))
+}
+
+#[test]
+fn the_restall_rule_never_shortens_the_first_stall_or_the_give_up_count() {
+    // No retraction yet: the first stall needs the whole confirmation.
+    let mut c = ReconfigController::new(
+        ReconfigParams {
+            max_deployments: 1,
+            restall_window_s: 100.0,
+            restall_confirm_s: 0.0,
+            ..params()
+        },
+        small_cycle(),
+    )
+    .unwrap()
+    .with_confirm_stuck_s(4.0)
+    .unwrap();
+    c.start(0.0).unwrap();
+    let stopped = stuck_until_stop(&mut c, 3.0);
+    assert!(close(stopped, 7.0), "{stopped:?}");
+    let (back, _) = play_out(&mut c, 7.0);
+    // The re-stall gives up at once (max_deployments = 1): the count is not changed.
+    assert_eq!(
+        verdict(&mut c, VerdictKind::Stuck, back + 5.0),
+        [Action::StopWheels, Action::GiveUp { deployments: 1 }]
+    );
+    // After a restart the rule is off until a retraction.
+    c.start(back + 6.0).unwrap();
+    let stopped = stuck_until_stop(&mut c, back + 9.0);
+    assert!(close(stopped, back + 13.0), "{stopped:?}");
+}
+
+#[test]
+fn the_rover_configuration_sets_and_checks_the_new_keys() {
+    use rover_hal::config::RoverConfig;
+    let example = include_str!("../examples/rover.toml");
+    assert_eq!(
+        RoverConfig::from_toml(example).unwrap().controller,
+        ReconfigParams::default()
+    );
+    let with = |from: &str, to: &str| {
+        assert!(example.contains(from), "{from}");
+        RoverConfig::from_toml(&example.replacen(from, to, 1))
+    };
+    let c = with("escalation_cycles = 0", "escalation_cycles = 2")
+        .unwrap()
+        .controller;
+    assert_eq!(c.escalation_cycles, 2);
+    let c = with("restall_window_s = 8.0", "restall_window_s = 0.0")
+        .unwrap()
+        .controller;
+    assert_eq!(c.restall_window_s, 0.0);
+    for (from, to, field) in [
+        (
+            "restall_window_s = 8.0",
+            "restall_window_s = -1.0",
+            "controller.restall_window_s",
+        ),
+        (
+            "restall_confirm_s = 2.0",
+            "restall_confirm_s = nan",
+            "controller.restall_confirm_s",
+        ),
+        (
+            "escalation_cycles = 0",
+            "escalation_cycles = 4294967295",
+            "escalation_cycles",
+        ),
+    ] {
+        let e = with(from, to).unwrap_err();
+        assert!(matches!(e, Error::Config(_)), "{e:?}");
+        assert!(e.to_string().contains(field), "{e}");
+    }
+}
+
+#[test]
+fn the_defaults_and_the_thesis_preset() {
+    let d = ReconfigParams::default();
+    assert_eq!(d.escalation_cycles, 0);
+    assert_eq!(
+        d.restall_window_s,
+        rover_hal::reconfig::DEFAULT_RESTALL_WINDOW_S
+    );
+    assert_eq!(
+        d.restall_confirm_s,
+        rover_hal::reconfig::DEFAULT_RESTALL_CONFIRM_S
+    );
+    assert_eq!((d.restall_window_s, d.restall_confirm_s), (8.0, 2.0));
+    // The thesis: the first Stuck verdict deploys, every time, for one cycle.
+    let mut c = ReconfigController::new(ReconfigParams::thesis(), small_cycle()).unwrap();
+    assert_eq!(c.confirm_stuck_s(), 0.0);
+    c.start(0.0).unwrap();
+    let mut t = 5.0;
+    for n in 1..=3 {
+        let (back, cycles) = deploy(&mut c, t);
+        assert_eq!((c.failed_deployments(), cycles), (n, 1));
+        t = back + 2.0;
+    }
 }

@@ -60,6 +60,7 @@ fn params() -> impl Strategy<Value = ReconfigParams> {
             leg_cycles_per_deployment: cycles,
             drive_refresh_s: refresh,
             confirm_stuck_s: 0.0,
+            ..ReconfigParams::default()
         })
 }
 
@@ -186,5 +187,153 @@ proptest! {
         // Each pose waits for the first tick at or after its end: at most one tick late each.
         prop_assert!(t >= stuck_at + total - 1e-9);
         prop_assert!(t <= stuck_at + total + tick * (gait.poses().len() + 2) as f64 + 1e-9);
+    }
+}
+
+/// The escalation and re-stall parameters on top of [`params`].
+fn policy_params() -> impl Strategy<Value = ReconfigParams> {
+    (
+        params(),
+        prop_oneof![Just(0u32), 1u32..4],
+        prop_oneof![Just(0.0), 0.0..20.0f64],
+        prop_oneof![Just(0.0), 0.0..5.0f64],
+        prop_oneof![Just(0.0), 0.0..5.0f64],
+    )
+        .prop_map(|(p, escalation, window, restall, confirm)| ReconfigParams {
+            escalation_cycles: escalation,
+            restall_window_s: window,
+            restall_confirm_s: restall,
+            confirm_stuck_s: confirm,
+            max_deployments: p.max_deployments + 3,
+            ..p
+        })
+}
+
+/// A walk in time: each step an input after a delay, so that deployments play out.
+fn walk() -> impl Strategy<Value = Vec<(u8, f64)>> {
+    prop::collection::vec(
+        (
+            prop_oneof![
+                40 => Just(0u8), // Stuck verdict
+                2 => Just(1u8), // Moving verdict
+                6 => Just(2u8), // Unknown verdict
+                12 => Just(3u8), // tick
+                2 => Just(4u8), // the pose being played is reached
+                1 => Just(5u8), // halt and start again
+            ],
+            prop_oneof![4 => 0.0..0.3f64, 1 => 0.3..5.0f64],
+        ),
+        0..600,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// With escalation and the re-stall rule: leg actions are the gait's poses (kind, index and
+    /// duration), the wheels are stopped whenever a leg pose goes out, each deployment plays
+    /// the cycles its escalation allows, and a deployment confirmed in less than the
+    /// confirmation time was a re-stall within the window with no Moving verdict since.
+    #[test]
+    fn escalation_and_restalls_keep_the_legs_safe(
+        params in policy_params(),
+        builtin in 0usize..3,
+        walk in walk(),
+    ) {
+        let gait = BuiltinGait::ALL[builtin].load().unwrap();
+        let mut c = ReconfigController::new(params, gait.leg_cycle()).unwrap();
+        let mut t = 0.0;
+        c.start(t).unwrap();
+        let mut wheels_on = true;
+        let mut legs_out = false;
+        // Cycles the current deployment plays, and the last cycle started.
+        let mut cycles = 0u32;
+        let mut cycle = 0u32;
+        // When the legs last retracted, while no Moving verdict regained mobility since.
+        let mut retracted: Option<f64> = None;
+        for (what, dt) in walk {
+            t += dt;
+            let run_start = c.stuck_since();
+            let log_len = c.transitions().len();
+            let actions = match what {
+                0 => c.on_verdict(&Verdict::new(VerdictKind::Stuck, t)),
+                1 => c.on_verdict(&Verdict::new(VerdictKind::Moving, t)),
+                2 => c.on_verdict(&Verdict::new(VerdictKind::Unknown, t)),
+                3 => c.tick(t),
+                4 => match c.current_pose() {
+                    Some(p) => c.on_gait_progress(t, p),
+                    None => c.tick(t),
+                },
+                _ => {
+                    let mut a = c.halt(t).unwrap();
+                    a.extend(c.start(t).unwrap());
+                    Ok(a)
+                }
+            }
+            .unwrap();
+            for tr in &c.transitions()[log_len..] {
+                match tr.cause {
+                    Cause::Stuck { verdict_time, deployment, cycles: n } => {
+                        let extra = (deployment - 1).min(params.escalation_cycles);
+                        prop_assert_eq!(n, params.leg_cycles_per_deployment + extra);
+                        prop_assert!(deployment == 1 || params.escalation_cycles > 0
+                            || n == params.leg_cycles_per_deployment);
+                        cycles = n;
+                        cycle = 1;
+                        let since = run_start.unwrap_or(verdict_time);
+                        let held = verdict_time - since;
+                        if held < params.confirm_stuck_s - 1e-9 {
+                            let r = retracted.expect("a short confirmation without a retraction");
+                            prop_assert!(deployment > 1);
+                            prop_assert!(params.restall_window_s > 0.0);
+                            prop_assert!(since - r <= params.restall_window_s + 1e-9);
+                            prop_assert!(held >= params.restall_confirm_s - 1e-9);
+                        }
+                    }
+                    Cause::NextLegCycle { cycle: k } => {
+                        prop_assert_eq!(k, cycle + 1);
+                        prop_assert!(k <= cycles, "cycle {} of {}", k, cycles);
+                        cycle = k;
+                    }
+                    Cause::LegsRetracted => {
+                        prop_assert_eq!(cycle, cycles, "retracted after {} of {}", cycle, cycles);
+                        retracted = Some(tr.time);
+                    }
+                    Cause::MobilityRegained { .. } | Cause::Started => retracted = None,
+                    Cause::Halted => {
+                        legs_out = false;
+                        retracted = None;
+                    }
+                    _ => {}
+                }
+            }
+            for a in &actions {
+                match *a {
+                    Action::Drive { .. } => {
+                        prop_assert!(!legs_out, "drove with the legs out");
+                        wheels_on = true;
+                    }
+                    Action::StopWheels | Action::GiveUp { .. } => wheels_on = false,
+                    Action::ResetDetector => legs_out = false,
+                    Action::DeployLegs { pose, duration }
+                    | Action::GaitStep { pose, duration }
+                    | Action::RetractLegs { pose, duration } => {
+                        prop_assert!(!wheels_on, "a leg pose with the wheels driving");
+                        legs_out = true;
+                        let gp = gait.poses().get(pose);
+                        prop_assert!(gp.is_some(), "pose {} of {}", pose, gait.poses().len());
+                        let gp = gp.unwrap();
+                        prop_assert_eq!(duration, gp.duration);
+                        let phase = match a {
+                            Action::DeployLegs { .. } => Phase::Deploy,
+                            Action::GaitStep { .. } => Phase::Step,
+                            _ => Phase::Retract,
+                        };
+                        prop_assert_eq!(phase, gp.phase);
+                    }
+                }
+            }
+            prop_assert!(c.failed_deployments() <= params.max_deployments);
+        }
     }
 }

@@ -6,18 +6,22 @@
 //! ```text
 //! cargo run --release -p rover-sim --example experiment [-- --trials N --duration S --csv
 //!     --totals --threads N --courses LIST --lights LIST --gaits LIST --thesis --confirm S
-//!     --unmatched N --min-area N --min-contrast C --require-landmarks yes|no --denoise]
+//!     --restall-window S --restall-confirm S --escalation N --unmatched N --min-area N
+//!     --min-contrast C --require-landmarks yes|no --denoise]
 //! ```
 //!
 //! `--courses` takes built-in course names and `plain-tile` / `plain-solid` (25 m of floor with
 //! the default rocks and no barrier: a drive on which the legs must never deploy). `--thesis`
 //! runs the detector and controller as the thesis describes them
-//! ([`DetectorParams::thesis`], no confirmation time); the flags after it change single
-//! parameters. `--denoise` turns on the pipeline's denoising of noisy frames
+//! ([`DetectorParams::thesis`], [`ReconfigParams::thesis`]: no confirmation time, no re-stall
+//! rule); the flags after it change single parameters (`--restall-window`, `--restall-confirm`
+//! and `--escalation` set the controller's `restall_window_s`, `restall_confirm_s` and
+//! `escalation_cycles`). `--denoise` turns on the pipeline's denoising of noisy frames
 //! ([`DenoiseParams::default`]: a 3x3 box on frames whose ground window is noisy, such as the
 //! twin's 5 % light).
 
 use rover_hal::gait::BuiltinGait;
+use rover_hal::reconfig::ReconfigParams;
 use rover_sim::course::{Course, ZoneKind};
 use rover_sim::experiment::{
     ExperimentConfig, TrialRow, run_experiment, summary_markdown, to_csv, to_markdown,
@@ -71,10 +75,22 @@ fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
             }
             "--thesis" => {
                 *detector = DetectorParams::thesis();
+                config.base.controller = ReconfigParams::thesis();
                 config.base.confirm_stuck_s = 0.0;
             }
             "--confirm" => {
                 config.base.confirm_stuck_s = value()?.parse().map_err(|e| format!("{e}"))?
+            }
+            "--restall-window" => {
+                config.base.controller.restall_window_s =
+                    value()?.parse().map_err(|e| format!("{e}"))?
+            }
+            "--restall-confirm" => {
+                config.base.controller.restall_confirm_s =
+                    value()?.parse().map_err(|e| format!("{e}"))?
+            }
+            "--escalation" => {
+                config.base.controller.escalation_cycles = value()?.parse().map_err(bad)?
             }
             "--unmatched" => detector.max_unmatched_landmarks = value()?.parse().map_err(bad)?,
             "--min-area" => detector.min_landmark_area = value()?.parse().map_err(bad)?,
@@ -161,7 +177,8 @@ fn main() -> ExitCode {
             eprintln!(
                 "usage: experiment [--trials N] [--duration S] [--threads N] [--csv] [--totals] \
                  [--courses LIST] [--lights LIST] [--gaits LIST] [--thesis] [--confirm S] \
-                 [--unmatched N] [--min-area N] [--min-contrast C] \
+                 [--restall-window S] [--restall-confirm S] [--escalation N] [--unmatched N] \
+                 [--min-area N] [--min-contrast C] \
                  [--require-landmarks yes|no] [--denoise]"
             );
             return ExitCode::FAILURE;

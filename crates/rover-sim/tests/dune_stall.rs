@@ -9,7 +9,13 @@
 //! Here the rover starts at rest at that spot on the same course and drives: its wheels stall
 //! at once (the twin's ground truth says truly stuck), and the detector must say Stuck within
 //! `tau` plus the metrics' margin, and the legs deploy.
+//!
+//! Then the way out: one push gets 4 cm up a dune, so the legs retract inside it and the wheels
+//! stall again. The controller's re-stall rule (`ReconfigParams::restall_window_s`) confirms
+//! such a stall in 2 s instead of 4 s; the last tests compare it with the old policy, here and
+//! on the built-in 12 cm dune.
 
+use rover_hal::reconfig::{Cause, DEFAULT_RESTALL_CONFIRM_S, ReconfigParams};
 use rover_sim::closed_loop::{ClosedLoop, SimConfig};
 use rover_sim::course::{Course, ZoneKind};
 use rover_sim::metrics::MetricParams;
@@ -136,4 +142,145 @@ fn counting_the_faint_grout_segments_misses_it() {
         out.stuck,
         out.judged
     );
+}
+
+/// How a drive into a dune went, from the first truly stuck frame to the far side.
+struct Crossing {
+    /// Seconds from the first truly stuck frame to the first frame past the dune.
+    seconds: f64,
+    /// Deployments by then.
+    deployments: u32,
+    /// Seconds with the legs active by then.
+    leg_s: f64,
+    /// For each deployment after the first: seconds from the retraction before it to its
+    /// Stuck confirmation.
+    restall_s: Vec<f64>,
+    false_deployments: u32,
+}
+
+fn cross(mut config: SimConfig, controller: ReconfigParams) -> Crossing {
+    config.controller = controller;
+    config.confirm_stuck_s = controller.confirm_stuck_s;
+    let mut cl = ClosedLoop::new(config).unwrap();
+    let x0 = cl.twin().course().start_x;
+    let dune = *cl
+        .twin()
+        .course()
+        .zones()
+        .iter()
+        .find(|z| z.end > x0 && matches!(z.kind, ZoneKind::Dune { .. }))
+        .unwrap();
+    let (mut stalled, mut through, mut leg_s, mut prev) = (None, None, 0.0, 0.0);
+    let mut deployments = 0;
+    while let Some(r) = cl.step_frame().unwrap() {
+        if r.mode.legs_active() {
+            leg_s += r.time - prev;
+        }
+        prev = r.time;
+        if r.truth.stuck {
+            stalled.get_or_insert(r.time);
+        }
+        if r.truth.x >= dune.end {
+            through = Some(r.time);
+            deployments = r.deployments;
+            break;
+        }
+    }
+    let run = cl.finish().unwrap();
+    let mut restall_s = Vec::new();
+    let mut retracted = None;
+    for t in run.timeline.transitions() {
+        match t.cause {
+            Cause::LegsRetracted => retracted = Some(t.time),
+            Cause::Stuck { .. } => restall_s.extend(retracted.map(|r| t.time - r)),
+            _ => {}
+        }
+    }
+    let (stalled, through) = (stalled.unwrap(), through.expect("through the dune"));
+    let out = Crossing {
+        seconds: through - stalled,
+        deployments,
+        leg_s,
+        restall_s,
+        false_deployments: run.metrics.false_deployments,
+    };
+    let restalls: Vec<String> = out.restall_s.iter().map(|s| format!("{s:.1}")).collect();
+    println!(
+        "{}: through {:.1} s after the stall, {} deployments, legs {:.1} s, re-stalls confirmed \
+         [{}] s after the retraction",
+        run.course,
+        out.seconds,
+        out.deployments,
+        out.leg_s,
+        restalls.join(", ")
+    );
+    out
+}
+
+/// The policy before the re-stall rule: every stall confirmed over the whole 4 s.
+fn old_policy() -> ReconfigParams {
+    ReconfigParams {
+        restall_window_s: 0.0,
+        ..ReconfigParams::default()
+    }
+}
+
+/// Solid ground, then the built-in 12 cm dune (`solid-then-dune`) with the four-leg gait: a
+/// push gets 4 cm up the dune, so it takes three deployments. The old policy confirmed each
+/// re-stall over the whole 4 s after the detector's `tau` (5 s of new history after its reset):
+/// through 119 s after the stall. With the re-stall rule the two re-stalls confirm in 2 s:
+/// through in 115 s, with the same deployments and the same leg time.
+#[test]
+fn restalls_in_the_dune_confirm_sooner_with_the_same_leg_time() {
+    let mut c = SimConfig::new(Course::builtin("solid-then-dune").unwrap());
+    c.duration_s = 180.0;
+    let old = cross(c.clone(), old_policy());
+    let new = cross(c.clone(), ReconfigParams::default());
+    // The bound the old policy misses.
+    const BOUND_S: f64 = 116.5;
+    assert!(
+        old.seconds > BOUND_S,
+        "old policy through in {} s",
+        old.seconds
+    );
+    assert!(new.seconds <= BOUND_S, "through in {} s", new.seconds);
+    // Not by playing more legs: the same deployments, the same leg time.
+    assert_eq!((old.deployments, new.deployments), (3, 3));
+    assert!(
+        (old.leg_s - new.leg_s).abs() < 0.15,
+        "{} {}",
+        old.leg_s,
+        new.leg_s
+    );
+    assert_eq!((old.false_deployments, new.false_deployments), (0, 0));
+    // Each re-stall: the detector's tau, then 2 s instead of 4 s (within two frames).
+    let tau = c.vision.detector.tau;
+    for (o, n) in old.restall_s.iter().zip(&new.restall_s) {
+        assert!((o - n - 2.0).abs() <= 0.21, "{o} s against {n} s");
+        assert!(*n <= tau + DEFAULT_RESTALL_CONFIRM_S + 0.3, "{n} s");
+    }
+    assert_eq!(new.restall_s.len(), 2);
+    // The thesis's preset deploys on the first Stuck verdict, re-stall or not.
+    let thesis = cross(c, ReconfigParams::thesis());
+    assert_eq!(thesis.deployments, 3);
+    assert!(thesis.seconds < new.seconds);
+}
+
+/// The long run's stall spot: 5 cm into the dune, two pushes from its end. One re-stall, 2 s
+/// sooner.
+#[test]
+fn the_long_runs_stall_spot_is_left_one_restall_sooner() {
+    let mut c = config();
+    c.duration_s = 120.0;
+    let old = cross(c.clone(), old_policy());
+    let new = cross(c, ReconfigParams::default());
+    assert_eq!((old.deployments, new.deployments), (2, 2));
+    assert!(
+        (old.seconds - new.seconds - 2.0).abs() <= 0.21,
+        "{} s against {} s",
+        old.seconds,
+        new.seconds
+    );
+    assert!((old.leg_s - new.leg_s).abs() < 0.15);
+    assert_eq!(new.false_deployments, 0);
 }

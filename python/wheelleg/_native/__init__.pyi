@@ -522,6 +522,9 @@ class ReconfigController:
         leg_cycles_per_deployment: int = 1,
         drive_refresh_s: float = 0.5,
         confirm_stuck_s: float = 4.0,
+        escalation_cycles: int = 0,
+        restall_window_s: float = 8.0,
+        restall_confirm_s: float = 2.0,
     ) -> ReconfigController: ...
     def start(self, now: float) -> list[Action]: ...
     def halt(self, now: float) -> list[Action]: ...
