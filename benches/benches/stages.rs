@@ -1,17 +1,30 @@
 //! Criterion benches of each terrain-core stage on synthetic terrain frames, ids
 //! `{stage}/{w}x{h}`, `Throughput::Elements(pixels)`. Buffers are allocated outside the timed
 //! loop: the kernels are measured, not allocation.
-use criterion::{Bencher, Criterion, Throughput, criterion_group, criterion_main};
+//!
+//! `detector/{w}x{h}` is [`ImmobilityDetector::update`] alone, fed the features (signature,
+//! horizon, landmark regions) the pipeline finds in the same 8 rotating frames as the pipeline
+//! bench, 0.1 s apart; `detector_cold/{w}x{h}` is the same call after the caches are evicted
+//! (untimed, [`evict_caches`]) and the frame's region list is read again, as it is hot when the
+//! pipeline calls the detector. `Throughput::Elements(1)`: one call.
+use criterion::{
+    BatchSize, Bencher, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
+};
 use std::hint::black_box;
+use std::time::Duration;
 use terrain_core::convert::{PixelFormat, ResizeScratch, resize_area_with, to_gray};
 use terrain_core::frame::{GrayImage, LabelImage};
 use terrain_core::ground::{GroundParams, GroundSignature, ground_signature};
 use terrain_core::horizon::{HorizonParams, find_horizon};
 use terrain_core::landmarks::{LandmarkParams, landmark_mask};
-use terrain_core::regions::{RegionParams, RegionScratch, connected_components, grow_regions};
+use terrain_core::motion::{DetectorParams, FrameFeatures, ImmobilityDetector};
+use terrain_core::pipeline::{Pipeline, PipelineParams};
+use terrain_core::regions::{
+    Region, RegionParams, RegionScratch, connected_components, grow_regions,
+};
 use wheelleg_benches::{
-    SIZES, checkerboard, colour_frame, noise_mask, read_sum, read_sum_u32, size_id,
-    sparse_noise_mask, terrain_frame,
+    SIZES, checkerboard, colour_frame, evict_caches, eviction_buffer, noise_mask, read_sum,
+    read_sum_u32, size_id, sparse_noise_mask, terrain_frame,
 };
 
 fn bench_convert(c: &mut Criterion) {
@@ -193,5 +206,102 @@ fn bench_stages(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_read, bench_convert, bench_stages);
+/// One frame's detector input, owned: what [`Pipeline::process`] found in it.
+struct Features {
+    signature: GroundSignature,
+    horizon: Option<usize>,
+    regions: Vec<Region>,
+}
+
+/// The features of the pipeline bench's 8 frames at `w` x `h`.
+fn drive_features(w: usize, h: usize) -> Vec<Features> {
+    let mut pipeline = Pipeline::new(PipelineParams::default()).unwrap();
+    (0..8)
+        .map(|i| {
+            let frame = terrain_frame(w, h, 0.02 * i as f64, i);
+            let report = pipeline.process(frame.view(), i as f64 * 0.1).unwrap();
+            Features {
+                signature: report.signature,
+                horizon: report.horizon.map(|h| h.row),
+                regions: report.regions.clone(),
+            }
+        })
+        .collect()
+}
+
+/// The detector's input from `f` at time `t`.
+fn features(f: &Features, t: f64) -> FrameFeatures<'_> {
+    FrameFeatures {
+        timestamp: t,
+        signature: f.signature,
+        horizon: f.horizon,
+        landmarks: &f.regions,
+    }
+}
+
+/// `detector/{w}x{h}` and `detector_cold/{w}x{h}` (see the module docs). The cold group, like
+/// `pipeline_cold`, measures a few thousand calls (20 flat samples in 100 ms of timed calls)
+/// whatever the command line asks, as each eviction takes about a millisecond.
+fn bench_detector(c: &mut Criterion) {
+    let sized: Vec<_> = SIZES
+        .iter()
+        .map(|&(w, h)| (w, h, drive_features(w, h)))
+        .collect();
+    let mut group = c.benchmark_group("detector");
+    for (w, h, frames) in &sized {
+        let mut detector = ImmobilityDetector::new(DetectorParams::default()).unwrap();
+        let (mut t, mut i) = (0.0, 0);
+        group.throughput(Throughput::Elements(1));
+        group.bench_function(size_id(*w, *h), |b| {
+            b.iter(|| {
+                t += 0.1;
+                i = (i + 1) % frames.len();
+                let verdict = detector
+                    .update(&features(black_box(&frames[i]), t))
+                    .unwrap();
+                black_box(verdict.evidence.landmarks_matched)
+            })
+        });
+    }
+    group.finish();
+    let mut evict = eviction_buffer();
+    let mut group = c.benchmark_group("detector_cold");
+    group
+        .sampling_mode(SamplingMode::Flat)
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(5))
+        .measurement_time(Duration::from_millis(100));
+    for (w, h, frames) in &sized {
+        let mut detector = ImmobilityDetector::new(DetectorParams::default()).unwrap();
+        let (mut t, mut i) = (0.0, 0);
+        group.throughput(Throughput::Elements(1));
+        group.bench_function(size_id(*w, *h), |b| {
+            b.iter_batched(
+                || {
+                    black_box(evict_caches(&mut evict));
+                    i = (i + 1) % frames.len();
+                    // The pipeline hands over a region list it has just written.
+                    let regions = &frames[i].regions;
+                    black_box(regions.iter().map(|r| r.area).sum::<u64>());
+                    i
+                },
+                |i| {
+                    t += 0.1;
+                    let verdict = detector.update(&features(&frames[i], t)).unwrap();
+                    black_box(verdict.evidence.landmarks_matched)
+                },
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_read,
+    bench_convert,
+    bench_stages,
+    bench_detector
+);
 criterion_main!(benches);

@@ -387,7 +387,9 @@ impl Verdict {
     }
 }
 
-/// One landmark as the history keeps it (32 bytes: two to a cache line).
+/// One landmark as the history keeps it (32 bytes: two to a cache line). A frame's landmarks
+/// are kept in order of `centroid.0` (the matching sweeps them left to right); `rank` is the
+/// landmark's place by area, which breaks the matching's ties.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct LandmarkSummary {
     centroid: (f64, f64),
@@ -395,6 +397,29 @@ struct LandmarkSummary {
     /// The bottom row of its bounding box ([`BBox::y1`](crate::regions::BBox::y1)): where it
     /// meets the ground.
     bottom: u32,
+    /// Its place among the frame's kept landmarks by area, largest first (ties: the earlier
+    /// region first); below [`MAX_LANDMARKS_LIMIT`].
+    rank: u8,
+}
+
+/// A candidate pair of landmarks: `current[cur]` and `reference[reference]` (places in the
+/// x-ordered slices), `d` apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pair {
+    d: f64,
+    /// `rank` of the current landmark, times 256, plus `rank` of the reference landmark.
+    ranks: u16,
+    cur: u8,
+    reference: u8,
+}
+
+impl Pair {
+    /// The matching's order, closest first: `(d, current rank, reference rank)` as one
+    /// integer. `d` is never negative (a `hypot`) nor NaN, and the bits of non-negative
+    /// doubles are in their order ([`f64::total_cmp`]'s too).
+    fn order(&self) -> u128 {
+        (u128::from(self.d.to_bits()) << 16) | u128::from(self.ranks)
+    }
 }
 
 /// One frame as the history keeps it; its timestamp and its landmarks live in flat arrays
@@ -430,8 +455,10 @@ pub struct ImmobilityDetector {
     /// Regions of the current frame ignored as faint.
     current_faint: usize,
     current_landmarks: Vec<LandmarkSummary>,
-    /// Candidate pairs `(distance, current index, reference index)`.
-    pairs: Vec<(f64, u8, u8)>,
+    /// Candidate pairs, then the pairs still open while the matching runs.
+    pairs: Vec<Pair>,
+    /// The matched pairs.
+    matches: Vec<Pair>,
     motions_px: Vec<f64>,
     motions_m: Vec<f64>,
     last_timestamp: Option<f64>,
@@ -458,6 +485,7 @@ impl ImmobilityDetector {
             current_faint: 0,
             current_landmarks: vec![LandmarkSummary::default(); m],
             pairs: Vec::with_capacity(m * m),
+            matches: Vec::with_capacity(m),
             motions_px: Vec::with_capacity(m),
             motions_m: Vec::with_capacity(m),
             last_timestamp: None,
@@ -548,7 +576,8 @@ impl ImmobilityDetector {
 
     /// Fills `current` / `current_landmarks` with the frame's summary: the largest
     /// `max_landmarks` regions of at least `min_landmark_area` pixels and of at least
-    /// `min_landmark_contrast`, by area descending (ties: the earlier region first).
+    /// `min_landmark_contrast`, ranked by area descending (ties: the earlier region first),
+    /// then put in order of `centroid.0`.
     fn summarize(&mut self, features: &FrameFeatures<'_>) {
         let mut n = 0usize;
         let mut faint = 0usize;
@@ -568,20 +597,26 @@ impl ImmobilityDetector {
                 faint += 1;
                 continue;
             }
-            // Position after every kept landmark at least as large (stable for ties).
-            let pos = self.current_landmarks[..n].partition_point(|l| l.area >= region.area);
-            if pos >= cap {
+            // Insert it after every kept landmark at least as large (stable for ties): from
+            // the end, shifting the smaller ones up by one; when full, the smallest drops out.
+            let kept = &mut self.current_landmarks[..cap];
+            let mut k = n.min(cap - 1);
+            if n == cap && kept[k].area >= region.area {
                 continue;
             }
-            let end = if n < cap { n + 1 } else { cap };
-            self.current_landmarks.copy_within(pos..end - 1, pos + 1);
-            self.current_landmarks[pos] = LandmarkSummary {
+            while k > 0 && kept[k - 1].area < region.area {
+                kept[k] = kept[k - 1];
+                k -= 1;
+            }
+            kept[k] = LandmarkSummary {
                 centroid: region.centroid,
                 area: region.area,
                 bottom: region.bbox.y1,
+                rank: 0,
             };
-            n = end;
+            n = (n + 1).min(cap);
         }
+        rank_and_sort_by_x(&mut self.current_landmarks[..n]);
         self.current_time = features.timestamp;
         self.current = Summary {
             mean: features.signature.mean,
@@ -672,11 +707,22 @@ impl ImmobilityDetector {
                 cur_landmarks,
                 ref_landmarks,
                 &p,
-                self.camera.as_ref(),
                 &mut self.pairs,
-                &mut self.motions_px,
-                &mut self.motions_m,
+                &mut self.matches,
             );
+            self.motions_px.clear();
+            self.motions_m.clear();
+            for pair in &self.matches {
+                self.motions_px.push(pair.d);
+                if let (Some(cam), Some(a), Some(b)) = (
+                    self.camera.as_ref(),
+                    cur_landmarks.get(usize::from(pair.cur)),
+                    ref_landmarks.get(usize::from(pair.reference)),
+                ) && let Some(m) = cam.ground_distance(foot(a), foot(b))
+                {
+                    self.motions_m.push(m);
+                }
+            }
             let unmatched = current.landmarks + reference.landmarks - 2 * matched;
             ev.landmarks_matched = matched;
             ev.max_motion_px = self.motions_px.iter().copied().reduce(f64::max);
@@ -726,35 +772,55 @@ fn validate_features(features: &FrameFeatures<'_>) -> Result<()> {
 }
 
 /// Greedy one-to-one matching, closest pair first, among pairs within the match radius and of
-/// similar area. Fills the motion buffers (pixels, and metres with a camera) of the matched pairs,
-/// in the order they matched, and returns how many there are.
+/// similar area. `current` and `reference` are a frame's kept landmarks in order of
+/// `centroid.0` ([`rank_and_sort_by_x`]). Fills `matches` with the matched pairs (in no
+/// particular order) and returns how many there are.
 ///
-/// Closest first means in the order of `(distance, current index, reference index)`, a total
-/// order (no two pairs share both indices). The greedy pass over the sorted pairs accepts a pair
-/// when neither of its landmarks is taken yet; here each round picks the least pair of those
-/// still free instead, which is the same pair (every pair before it in sorted order has a taken
-/// landmark, and stays so). No sort: `O(pairs * matched)` comparisons, and little code.
+/// Closest first means in the order of `(distance, current rank, reference rank)`
+/// ([`Pair::order`]), a total order (no two pairs share both ranks). The greedy pass over the
+/// sorted pairs accepts a pair when neither of its landmarks is taken yet. The same pairs,
+/// without sorting and without looking at every pair of landmarks:
+///
+/// - **Candidates**: a sweep over both x-ordered sides sees only the pairs with
+///   `|dx| <= match_radius_px` (and a hair), the bound the old all-pairs loop tested first.
+///   `dx = a.x - b.x` as computed is monotone in each coordinate (rounding is monotone), so for
+///   each current landmark those references are a run of the reference order, and the run's
+///   start only moves right as the current landmarks do.
+/// - **Selection** in rounds: a pair that is the least of the open pairs at both its landmarks
+///   comes before every other open pair at either landmark, so the greedy pass finds both
+///   landmarks free when it gets there and accepts it; taking it closes only pairs that the
+///   pass would refuse. Each round accepts every such pair (at least the least open pair, and
+///   no two share a landmark), then drops the pairs with a taken landmark. A frozen scene,
+///   where each landmark has one candidate, takes one round.
 fn match_landmarks(
     current: &[LandmarkSummary],
     reference: &[LandmarkSummary],
     p: &DetectorParams,
-    camera: Option<&CameraModel>,
-    pairs: &mut Vec<(f64, u8, u8)>,
-    motions_px: &mut Vec<f64>,
-    motions_m: &mut Vec<f64>,
+    pairs: &mut Vec<Pair>,
+    matches: &mut Vec<Pair>,
 ) -> usize {
     pairs.clear();
-    motions_px.clear();
-    motions_m.clear();
+    matches.clear();
     // A pair with `|dx|` or `|dy|` above this has `hypot(dx, dy) >= max(|dx|, |dy|)` (to within
     // hypot's error, under 1e-15 relative) `> match_radius_px`: it is skipped without `hypot`,
     // as the radius test would skip it.
     let box_half = p.match_radius_px * (1.0 + 1e-12);
+    let mut first = 0;
     for (i, a) in current.iter().enumerate() {
-        for (j, b) in reference.iter().enumerate() {
-            // The cheapest test first (the tests only filter: their order changes nothing).
-            let (dx, dy) = (a.centroid.0 - b.centroid.0, a.centroid.1 - b.centroid.1);
-            if dx.abs() > box_half || dy.abs() > box_half {
+        // References left of the box of `a` are left of every later (not smaller) `a.x`'s.
+        while let Some(b) = reference.get(first)
+            && a.centroid.0 - b.centroid.0 > box_half
+        {
+            first += 1;
+        }
+        for (j, b) in reference.iter().enumerate().skip(first) {
+            let dx = a.centroid.0 - b.centroid.0;
+            if dx < -box_half {
+                // So are the references after `b`.
+                break;
+            }
+            let dy = a.centroid.1 - b.centroid.1;
+            if dy.abs() > box_half {
                 continue;
             }
             let (small, large) = (a.area.min(b.area), a.area.max(b.area));
@@ -769,43 +835,69 @@ fn match_landmarks(
             }
             let d = dx.hypot(dy);
             if d <= p.match_radius_px {
-                // Indices fit in u8: max_landmarks <= 64.
-                pairs.push((d, i as u8, j as u8));
+                // Places and ranks fit in u8: max_landmarks <= 64.
+                pairs.push(Pair {
+                    d,
+                    ranks: u16::from(a.rank) << 8 | u16::from(b.rank),
+                    cur: i as u8,
+                    reference: j as u8,
+                });
             }
         }
     }
-    let before = |x: &(f64, u8, u8), y: &(f64, u8, u8)| {
-        x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)) == Ordering::Less
-    };
+    // The least open pair at each landmark, by place; `u128::MAX` is no pair's order.
+    let mut least_cur = [u128::MAX; MAX_LANDMARKS_LIMIT];
+    let mut least_ref = [u128::MAX; MAX_LANDMARKS_LIMIT];
     let (mut used_cur, mut used_ref) = (0u64, 0u64);
-    let mut matched = 0;
-    loop {
-        // Drop the pairs with a taken landmark; pick the least of the others.
-        let mut best: Option<(f64, u8, u8)> = None;
-        let mut k = 0;
-        while let Some(&pair) = pairs.get(k) {
-            if used_cur & (1u64 << pair.1) != 0 || used_ref & (1u64 << pair.2) != 0 {
-                pairs.swap_remove(k);
-                continue;
+    while !pairs.is_empty() {
+        let (cur_least, ref_least) = (
+            &mut least_cur[..current.len()],
+            &mut least_ref[..reference.len()],
+        );
+        cur_least.fill(u128::MAX);
+        ref_least.fill(u128::MAX);
+        for pair in pairs.iter() {
+            let order = pair.order();
+            if let Some(least) = cur_least.get_mut(usize::from(pair.cur)) {
+                *least = (*least).min(order);
             }
-            if best.is_none_or(|b| before(&pair, &b)) {
-                best = Some(pair);
+            if let Some(least) = ref_least.get_mut(usize::from(pair.reference)) {
+                *least = (*least).min(order);
             }
-            k += 1;
         }
-        let Some((d, i, j)) = best else { break };
-        used_cur |= 1u64 << i;
-        used_ref |= 1u64 << j;
-        matched += 1;
-        motions_px.push(d);
-        if let (Some(cam), Some(a), Some(b)) =
-            (camera, current.get(i as usize), reference.get(j as usize))
-            && let Some(m) = cam.ground_distance(foot(a), foot(b))
-        {
-            motions_m.push(m);
+        for pair in pairs.iter() {
+            let order = pair.order();
+            if cur_least.get(usize::from(pair.cur)) == Some(&order)
+                && ref_least.get(usize::from(pair.reference)) == Some(&order)
+            {
+                used_cur |= 1u64 << pair.cur;
+                used_ref |= 1u64 << pair.reference;
+                matches.push(*pair);
+            }
         }
+        pairs.retain(|pair| {
+            used_cur & (1u64 << pair.cur) == 0 && used_ref & (1u64 << pair.reference) == 0
+        });
     }
-    matched
+    matches.len()
+}
+
+/// Sets each landmark's `rank` to its place in `landmarks` (in area order), then sorts them by
+/// `centroid.0` (insertion sort: at most 64 of them; the order of equal `x` does not matter).
+fn rank_and_sort_by_x(landmarks: &mut [LandmarkSummary]) {
+    for (rank, l) in landmarks.iter_mut().enumerate() {
+        // At most MAX_LANDMARKS_LIMIT landmarks.
+        l.rank = rank as u8;
+    }
+    for k in 1..landmarks.len() {
+        let item = landmarks[k];
+        let mut j = k;
+        while j > 0 && landmarks[j - 1].centroid.0 > item.centroid.0 {
+            landmarks[j] = landmarks[j - 1];
+            j -= 1;
+        }
+        landmarks[j] = item;
+    }
 }
 
 /// Where a landmark meets the ground: the bottom row of its box, under its centroid.
@@ -857,7 +949,8 @@ mod tests {
         }
     }
 
-    /// The matching as it was: every candidate through `hypot`, a library sort, one greedy pass.
+    /// The matching as it was (the reference): every pair of landmarks in area order through
+    /// `hypot`, a library sort, one greedy pass.
     fn match_reference(
         current: &[LandmarkSummary],
         reference: &[LandmarkSummary],
@@ -895,6 +988,54 @@ mod tests {
         accepted
     }
 
+    /// The new matching on landmarks in area order (place = rank), as the detector runs it
+    /// (ranked and put in x order first): the matched pairs as `(distance, current rank,
+    /// reference rank)`, in the sorted greedy pass's order.
+    fn match_swept(
+        current: &[LandmarkSummary],
+        reference: &[LandmarkSummary],
+        p: &DetectorParams,
+    ) -> Vec<(f64, u8, u8)> {
+        let (mut cur, mut refs) = (current.to_vec(), reference.to_vec());
+        rank_and_sort_by_x(&mut cur);
+        rank_and_sort_by_x(&mut refs);
+        for side in [&cur, &refs] {
+            assert!(side.windows(2).all(|w| w[0].centroid.0 <= w[1].centroid.0));
+        }
+        let (mut pairs, mut matches) = (Vec::new(), Vec::new());
+        let n = match_landmarks(&cur, &refs, p, &mut pairs, &mut matches);
+        assert_eq!(n, matches.len());
+        let mut got: Vec<(f64, u8, u8)> = matches
+            .iter()
+            .map(|m| {
+                let (i, j) = ((m.ranks >> 8) as u8, m.ranks as u8);
+                // The places name the landmarks of those ranks, at that distance.
+                let (a, b) = (cur[usize::from(m.cur)], refs[usize::from(m.reference)]);
+                assert_eq!((a.rank, b.rank), (i, j));
+                assert_eq!(a, current[usize::from(i)]);
+                assert_eq!(b, reference[usize::from(j)]);
+                let d = (a.centroid.0 - b.centroid.0).hypot(a.centroid.1 - b.centroid.1);
+                assert_eq!(d.to_bits(), m.d.to_bits());
+                (m.d, i, j)
+            })
+            .collect();
+        got.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        got
+    }
+
+    /// `(distance bits, current index, reference index)`: pairs compared bit for bit.
+    fn bits(pairs: &[(f64, u8, u8)]) -> Vec<(u64, u8, u8)> {
+        pairs.iter().map(|&(d, i, j)| (d.to_bits(), i, j)).collect()
+    }
+
+    /// Landmarks in area order with `rank` set as the detector sets it.
+    fn ranked(mut landmarks: Vec<LandmarkSummary>) -> Vec<LandmarkSummary> {
+        for (rank, l) in landmarks.iter_mut().enumerate() {
+            l.rank = rank as u8;
+        }
+        landmarks
+    }
+
     /// Landmarks on a grid of quarter pixels in a small field, so that distances tie exactly
     /// (3-4-5 triangles, mirrored offsets) and land exactly on the match radius.
     fn landmarks(rng: &mut Rng, n: usize) -> Vec<LandmarkSummary> {
@@ -903,60 +1044,214 @@ mod tests {
                 centroid: (rng.below(160) as f64 * 0.25, rng.below(120) as f64 * 0.25),
                 area: 10 + rng.below(30),
                 bottom: rng.below(150) as u32,
+                rank: 0,
             })
             .collect()
     }
 
-    #[test]
-    fn selection_matching_equals_sorted_greedy_matching() {
-        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-        let mut checked_pairs = 0;
-        for round in 0..3000 {
-            let n_cur = rng.below(17) as usize;
-            let n_ref = rng.below(17) as usize;
-            let cur = landmarks(&mut rng, n_cur);
-            let reference = landmarks(&mut rng, n_ref);
-            let p = DetectorParams {
-                match_radius_px: [12.0, 5.0, 1.0, 0.25, 40.0][round % 5],
-                min_area_ratio: [0.5, 0.0, 0.9][round % 3],
-                ..DetectorParams::default()
-            };
-            let expected = match_reference(&cur, &reference, &p);
-            let (mut pairs, mut px, mut m) = (Vec::new(), Vec::new(), Vec::new());
-            let matched = match_landmarks(&cur, &reference, &p, None, &mut pairs, &mut px, &mut m);
-            assert_eq!(matched, expected.len(), "round {round}");
-            let expected_px: Vec<u64> = expected.iter().map(|e| e.0.to_bits()).collect();
-            let got_px: Vec<u64> = px.iter().map(|d| d.to_bits()).collect();
-            assert_eq!(got_px, expected_px, "round {round}");
-            assert!(m.is_empty());
-            checked_pairs += matched;
+    /// A coordinate for the layout `kind`: 0, a quarter-pixel grid (ties); 1, five values 6 px
+    /// apart (equal `x`, pairs on the radius); 2, any double in a field a little larger than
+    /// `span` (negative ones, zeros of both signs); 3, huge values whose differences overflow.
+    fn coordinate(rng: &mut Rng, kind: u64, span: u64) -> f64 {
+        match kind {
+            0 => rng.below(span * 4) as f64 * 0.25,
+            1 => (rng.below(5) * 6) as f64,
+            2 => match rng.below(8) {
+                0 => 0.0,
+                1 => -0.0,
+                _ => (rng.next() >> 11) as f64 / (1u64 << 53) as f64 * (span as f64 + 40.0) - 20.0,
+            },
+            _ => [f64::MAX, -f64::MAX, 1e308, -1e308, 0.0, 1.0][rng.below(6) as usize],
         }
-        // The inputs do produce matches (and so exercise the selection).
-        assert!(checked_pairs > 3000, "{checked_pairs}");
+    }
+
+    /// A landmark set of the layout `kind` (see [`coordinate`]); areas sometimes 0 to 2 (a
+    /// `min_landmark_area` of 0), often equal.
+    fn layout(rng: &mut Rng, n: usize, kind: u64) -> Vec<LandmarkSummary> {
+        let small_areas = rng.below(8) == 0;
+        (0..n)
+            .map(|_| LandmarkSummary {
+                centroid: (coordinate(rng, kind, 40), coordinate(rng, kind, 30)),
+                area: if small_areas {
+                    rng.below(3)
+                } else {
+                    10 + rng.below(30)
+                },
+                bottom: rng.below(150) as u32,
+                rank: 0,
+            })
+            .collect()
+    }
+
+    /// The reference frame of a scene that barely moved: each landmark of `current` moved by
+    /// up to a pixel in quarters (or not at all), grown by up to 2 pixels, a few dropped, a
+    /// few new ones, shuffled.
+    fn moved(rng: &mut Rng, current: &[LandmarkSummary]) -> Vec<LandmarkSummary> {
+        let step = |rng: &mut Rng| (rng.below(9) as f64 - 4.0) * 0.25;
+        let mut out = Vec::new();
+        for l in current {
+            if rng.below(8) != 0 {
+                out.push(LandmarkSummary {
+                    centroid: (l.centroid.0 + step(rng), l.centroid.1 + step(rng)),
+                    area: l.area + rng.below(3),
+                    ..*l
+                });
+            }
+        }
+        let extra = rng.below(3) as usize;
+        out.extend(layout(rng, extra, 0));
+        for k in (1..out.len()).rev() {
+            out.swap(k, rng.below(k as u64 + 1) as usize);
+        }
+        out.truncate(MAX_LANDMARKS_LIMIT);
+        out
+    }
+
+    /// How many landmarks one side has: none, up to 16, exactly 16, or 17 to 64.
+    fn side_count(rng: &mut Rng) -> usize {
+        match rng.below(10) {
+            0 => 0,
+            1..=6 => rng.below(17) as usize,
+            7 => 16,
+            _ => 17 + rng.below(48) as usize,
+        }
     }
 
     #[test]
-    fn selection_matching_picks_ties_by_index() {
+    fn swept_matching_equals_sorted_greedy_matching() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let (mut matched, mut large, mut empty_sides, mut on_radius) = (0, 0, 0, 0);
+        for round in 0..6000 {
+            let kind = rng.below(5);
+            let n_cur = side_count(&mut rng);
+            let cur = ranked(if kind == 4 {
+                landmarks(&mut rng, n_cur)
+            } else {
+                layout(&mut rng, n_cur, kind)
+            });
+            let reference = ranked(if rng.below(2) == 0 {
+                moved(&mut rng, &cur)
+            } else {
+                let n_ref = side_count(&mut rng);
+                layout(&mut rng, n_ref, kind.min(3))
+            });
+            let p = DetectorParams {
+                match_radius_px: [12.0, 5.0, 1.0, 0.25, 40.0, 6.0, 1e-3][round % 7],
+                min_area_ratio: [0.5, 0.0, 0.9, 1.0][round % 4],
+                ..DetectorParams::default()
+            };
+            let expected = match_reference(&cur, &reference, &p);
+            let got = match_swept(&cur, &reference, &p);
+            assert_eq!(bits(&got), bits(&expected), "round {round}");
+            matched += got.len();
+            large += usize::from(cur.len() > 16 && reference.len() > 16);
+            empty_sides += usize::from(cur.is_empty() || reference.is_empty());
+            on_radius += got.iter().filter(|m| m.0 == p.match_radius_px).count();
+        }
+        // The inputs exercise what they are meant to.
+        assert!(matched > 20_000, "{matched}");
+        assert!(large > 150, "{large}");
+        assert!(empty_sides > 300, "{empty_sides}");
+        assert!(on_radius > 100, "{on_radius}");
+    }
+
+    #[test]
+    fn swept_matching_picks_ties_by_rank() {
         // Both current landmarks are 5 px from both reference landmarks: the pairs tie on the
-        // distance and go by (current, reference) index.
+        // distance and go by (current, reference) rank, whatever their x order.
         let at = |x, y| LandmarkSummary {
             centroid: (x, y),
             area: 20,
             bottom: 0,
+            rank: 0,
         };
-        let cur = [at(0.0, 0.0), at(6.0, 8.0)];
-        let reference = [at(3.0, 4.0), at(3.0, 4.0)];
         let p = DetectorParams::default();
-        let (mut pairs, mut px, mut m) = (Vec::new(), Vec::new(), Vec::new());
-        assert_eq!(
-            match_landmarks(&cur, &reference, &p, None, &mut pairs, &mut px, &mut m),
-            2
-        );
-        assert_eq!(px, [5.0, 5.0]);
-        assert_eq!(
-            match_reference(&cur, &reference, &p),
-            [(5.0, 0, 0), (5.0, 1, 1)]
-        );
+        for (cur, reference) in [
+            ([at(0.0, 0.0), at(6.0, 8.0)], [at(3.0, 4.0), at(3.0, 4.0)]),
+            ([at(6.0, 8.0), at(0.0, 0.0)], [at(3.0, 4.0), at(3.0, 4.0)]),
+        ] {
+            let (cur, reference) = (ranked(cur.to_vec()), ranked(reference.to_vec()));
+            let expected = [(5.0, 0, 0), (5.0, 1, 1)];
+            assert_eq!(match_reference(&cur, &reference, &p), expected);
+            assert_eq!(match_swept(&cur, &reference, &p), expected);
+        }
+        // A chain: current k, reference k, current k + 1, ... on a line, each gap a quarter
+        // pixel wider than the one before: each pair is nearer than the next one along, so
+        // the rounds accept one pair at a time, from the left.
+        let (mut cur, mut reference, mut x) = (Vec::new(), Vec::new(), 0.0);
+        for k in 0..8 {
+            cur.push(at(x, 0.0));
+            x += 3.0 + 0.5 * k as f64;
+            reference.push(at(x, 0.0));
+            x += 3.25 + 0.5 * k as f64;
+        }
+        let (cur, reference) = (ranked(cur), ranked(reference));
+        let expected = match_reference(&cur, &reference, &p);
+        assert_eq!(expected.len(), 8);
+        assert_eq!(bits(&match_swept(&cur, &reference, &p)), bits(&expected));
+        // Exactly on the radius (12 px), along either axis, either side first.
+        let edge = ranked(vec![at(12.0, 0.0), at(-12.0, 0.0), at(0.0, -12.0)]);
+        let origin = ranked(vec![at(0.0, 0.0)]);
+        assert_eq!(match_swept(&edge, &origin, &p), [(12.0, 0, 0)]);
+        assert_eq!(match_swept(&origin, &edge, &p), [(12.0, 0, 0)]);
+        assert_eq!(match_swept(&edge, &[], &p), []);
+        assert_eq!(match_swept(&[], &edge, &p), []);
+    }
+
+    #[test]
+    fn summaries_keep_the_largest_ranked_and_in_x_order() {
+        let mut rng = Rng(4242);
+        for round in 0..500 {
+            let params = DetectorParams {
+                max_landmarks: [16, 1, 5, 64][round % 4],
+                ..DetectorParams::default()
+            };
+            let mut d = ImmobilityDetector::new(params).unwrap();
+            let n = rng.below(80) as usize;
+            let regions: Vec<Region> = (0..n)
+                .map(|_| Region {
+                    area: 5 + rng.below(20),
+                    bbox: crate::regions::BBox {
+                        x0: 0,
+                        y0: 0,
+                        x1: 1,
+                        y1: rng.below(150) as u32,
+                    },
+                    centroid: (rng.below(800) as f64 * 0.25, rng.below(600) as f64 * 0.25),
+                    mean: [40.0, 95.0][rng.below(2) as usize],
+                })
+                .collect();
+            let signature = GroundSignature {
+                mean: 120.0,
+                std: 1.0,
+                count: 10,
+            };
+            d.summarize(&FrameFeatures {
+                timestamp: 0.0,
+                signature,
+                horizon: None,
+                landmarks: &regions,
+            });
+            // The largest regions not too small nor faint, ties in region order (stable sort).
+            let mut expected: Vec<&Region> = regions
+                .iter()
+                .filter(|r| r.area >= params.min_landmark_area && r.mean <= 0.75 * 120.0)
+                .collect();
+            expected.sort_by_key(|r| std::cmp::Reverse(r.area));
+            expected.truncate(params.max_landmarks);
+            let kept = &d.current_landmarks[..d.current.landmarks];
+            assert_eq!(kept.len(), expected.len());
+            assert!(kept.windows(2).all(|w| w[0].centroid.0 <= w[1].centroid.0));
+            let mut by_rank = kept.to_vec();
+            by_rank.sort_by_key(|l| l.rank);
+            for (rank, (l, r)) in by_rank.iter().zip(&expected).enumerate() {
+                assert_eq!(usize::from(l.rank), rank);
+                assert_eq!(
+                    (l.centroid, l.area, l.bottom),
+                    (r.centroid, r.area, r.bbox.y1)
+                );
+            }
+        }
     }
 
     #[test]

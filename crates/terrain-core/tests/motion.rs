@@ -1049,3 +1049,280 @@ fn synthetic_creep_is_measured_in_metres() {
         "median ground motion {median} m"
     );
 }
+
+// ---- The landmark criterion against the old all-pairs matching ------------------------------
+
+/// A frame's kept landmarks as the detector picks them: at least `min_landmark_area` pixels,
+/// not faint, the `max_landmarks` largest (ties: the earlier region first).
+fn kept_landmarks(p: &DetectorParams, sig: GroundSignature, regions: &[Region]) -> Vec<Region> {
+    let faint_above = if sig.count > 0 && p.min_landmark_contrast > 0.0 {
+        (1.0 - p.min_landmark_contrast) * sig.mean
+    } else {
+        f64::INFINITY
+    };
+    let mut kept: Vec<Region> = regions
+        .iter()
+        .filter(|r| r.area >= p.min_landmark_area && r.mean <= faint_above)
+        .copied()
+        .collect();
+    kept.sort_by_key(|r| std::cmp::Reverse(r.area));
+    kept.truncate(p.max_landmarks);
+    kept
+}
+
+/// What criterion 3 gives, by the matching the detector used before it swept x-ordered
+/// landmarks: every pair of kept landmarks (in area order) through `hypot`, the pairs sorted by
+/// `(distance, current index, reference index)`, one greedy pass; then the motion statistics.
+#[derive(Debug, PartialEq)]
+struct LandmarkEvidence {
+    current: usize,
+    reference: usize,
+    matched: usize,
+    max_px: Option<u64>,
+    median_px: Option<u64>,
+    median_m: Option<u64>,
+    check: Check,
+}
+
+fn median_bits(mut values: Vec<f64>) -> Option<u64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2].to_bits()),
+        _ => Some(((values[n / 2 - 1] + values[n / 2]) / 2.0).to_bits()),
+    }
+}
+
+fn old_landmark_evidence(
+    p: &DetectorParams,
+    camera: Option<&CameraModel>,
+    current: &[Region],
+    reference: &[Region],
+) -> LandmarkEvidence {
+    let mut pairs = Vec::new();
+    for (i, a) in current.iter().enumerate() {
+        for (j, b) in reference.iter().enumerate() {
+            let (small, large) = (a.area.min(b.area), a.area.max(b.area));
+            let ratio = if large == 0 {
+                1.0
+            } else {
+                small as f64 / large as f64
+            };
+            if ratio < p.min_area_ratio {
+                continue;
+            }
+            let d = (a.centroid.0 - b.centroid.0).hypot(a.centroid.1 - b.centroid.1);
+            if d <= p.match_radius_px {
+                pairs.push((d, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let (mut used_cur, mut used_ref) = (vec![false; current.len()], vec![false; reference.len()]);
+    let (mut px, mut m) = (Vec::new(), Vec::new());
+    for (d, i, j) in pairs {
+        if used_cur[i] || used_ref[j] {
+            continue;
+        }
+        used_cur[i] = true;
+        used_ref[j] = true;
+        px.push(d);
+        let foot = |r: &Region| (r.centroid.0, f64::from(r.bbox.y1));
+        if let Some(metres) =
+            camera.and_then(|cam| cam.ground_distance(foot(&current[i]), foot(&reference[j])))
+        {
+            m.push(metres);
+        }
+    }
+    let matched = px.len();
+    let max_px = px.iter().copied().reduce(f64::max);
+    let unmatched = current.len() + reference.len() - 2 * matched;
+    let check = if current.is_empty() && reference.is_empty() {
+        Check::Skipped
+    } else if matched > 0
+        && unmatched <= p.max_unmatched_landmarks
+        && max_px.is_some_and(|d| d <= p.landmark_tolerance_px)
+    {
+        Check::Held
+    } else {
+        Check::Failed
+    };
+    LandmarkEvidence {
+        current: current.len(),
+        reference: reference.len(),
+        matched,
+        max_px: max_px.map(f64::to_bits),
+        median_px: median_bits(px),
+        median_m: median_bits(m),
+        check,
+    }
+}
+
+/// A landmark region on a grid of quarter pixels (distances tie and land on the radius) in a
+/// field of `w` x `h` pixels, of 0 to 39 pixels (some too small), dark or faint against a
+/// ground mean of 120.
+fn grid_region((w, h): (u32, u32)) -> impl Strategy<Value = Region> {
+    (0..w * 4, 0..h * 4, 0u64..40, prop::bool::weighted(0.15))
+        .prop_map(|(x, y, area, faint)| grid_region_at(x, y, area, faint))
+}
+
+fn grid_region_at(x: u32, y: u32, area: u64, faint: bool) -> Region {
+    Region {
+        area,
+        bbox: BBox {
+            x0: x / 4,
+            y0: y / 4,
+            x1: x / 4 + 2,
+            y1: y / 4 + 3,
+        },
+        centroid: (f64::from(x) * 0.25, f64::from(y) * 0.25),
+        mean: if faint { 100.0 } else { 40.0 },
+    }
+}
+
+/// The next frame of a slow scene: each region moved by up to a pixel in quarters (or not),
+/// grown or shrunk by a pixel or two, some dropped, some new ones, in another order.
+fn next_frame(previous: Vec<Region>, field: (u32, u32)) -> impl Strategy<Value = Vec<Region>> {
+    let n = previous.len();
+    (
+        proptest::collection::vec((-4i32..=4, -4i32..=4, -2i64..=2, 0u8..10), n),
+        proptest::collection::vec(grid_region(field), 0..4),
+        any::<u64>(),
+    )
+        .prop_map(move |(moves, new, shuffle)| {
+            let mut out: Vec<Region> = previous
+                .iter()
+                .zip(moves)
+                .filter(|(_, (_, _, _, drop))| *drop != 0)
+                .map(|(r, (dx, dy, da, _))| {
+                    let x = ((r.centroid.0 * 4.0) as i32 + dx).max(0) as u32;
+                    let y = ((r.centroid.1 * 4.0) as i32 + dy).max(0) as u32;
+                    let area = (r.area as i64 + da).max(0) as u64;
+                    grid_region_at(x, y, area, r.mean > 90.0)
+                })
+                .chain(new)
+                .collect();
+            let mut state = shuffle | 1;
+            for k in (1..out.len()).rev() {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                out.swap(k, (state % (k as u64 + 1)) as usize);
+            }
+            out
+        })
+}
+
+/// A drive of 2 to 6 frames: the first from scratch (0 to 80 regions: often more than 16,
+/// sometimes more than 64), each next one from the one before; the landmarks spread over a
+/// 200x150 frame or crowded into 40x30 pixels (many pairs tie on the distance).
+fn slow_scene() -> impl Strategy<Value = Vec<Vec<Region>>> {
+    let field = prop_oneof![Just((200u32, 150u32)), Just((40, 30))];
+    field.prop_flat_map(|field| {
+        (
+            proptest::collection::vec(grid_region(field), 0..80),
+            2usize..6,
+        )
+            .prop_flat_map(move |(first, n)| {
+                let mut frames = Just(vec![first]).boxed();
+                for _ in 1..n {
+                    frames = frames
+                        .prop_flat_map(move |frames: Vec<Vec<Region>>| {
+                            let last = frames.last().cloned().unwrap_or_default();
+                            next_frame(last, field).prop_map(move |next| {
+                                let mut all = frames.clone();
+                                all.push(next);
+                                all
+                            })
+                        })
+                        .boxed();
+                }
+                frames
+            })
+    })
+}
+
+fn matching_params() -> impl Strategy<Value = DetectorParams> {
+    (
+        prop_oneof![
+            Just(12.0f64),
+            Just(5.0),
+            Just(1.0),
+            Just(0.25),
+            Just(40.0),
+            0.1f64..30.0
+        ],
+        prop_oneof![Just(0.5f64), Just(0.0), Just(0.9), Just(1.0)],
+        prop_oneof![Just(16usize), Just(64), 1usize..=64],
+        (prop_oneof![Just(2.0f64), Just(0.5), Just(0.0)], 0usize..3),
+        (
+            prop_oneof![Just(10u64), Just(0)],
+            prop_oneof![Just(0.25f64), Just(0.0)],
+        ),
+    )
+        .prop_map(
+            |(radius, ratio, max_landmarks, (tolerance, unmatched), (min_area, contrast))| {
+                DetectorParams {
+                    tau: 1.0,
+                    history_len: 2,
+                    match_radius_px: radius,
+                    min_area_ratio: ratio,
+                    max_landmarks,
+                    landmark_tolerance_px: tolerance,
+                    max_unmatched_landmarks: unmatched,
+                    min_landmark_area: min_area,
+                    min_landmark_contrast: contrast,
+                    ..DetectorParams::default()
+                }
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Every verdict's landmark evidence, bit for bit, is what the old all-pairs matching gave
+    /// (each frame judged against the one before: tau 1 s, frames 1 s apart).
+    #[test]
+    fn landmark_evidence_equals_the_all_pairs_matching(
+        params in matching_params(),
+        frames in slow_scene(),
+        with_camera in any::<bool>(),
+    ) {
+        let cam = CameraModel::thesis(200, 150).unwrap();
+        let camera = with_camera.then_some(&cam);
+        let mut d = match camera {
+            Some(cam) => ImmobilityDetector::with_camera(params, *cam).unwrap(),
+            None => ImmobilityDetector::new(params).unwrap(),
+        };
+        for (k, regions) in frames.iter().enumerate() {
+            let v = d.update(&features(k as f64, 120.0, Some(20), regions)).unwrap();
+            if k == 0 {
+                prop_assert_eq!(v.unknown_reason, Some(UnknownReason::NoReference));
+                continue;
+            }
+            let current = kept_landmarks(&params, sig(120.0), regions);
+            let reference = kept_landmarks(&params, sig(120.0), &frames[k - 1]);
+            let expected = old_landmark_evidence(&params, camera, &current, &reference);
+            let ev = v.evidence;
+            let got = LandmarkEvidence {
+                current: ev.landmarks_current,
+                reference: ev.landmarks_reference,
+                matched: ev.landmarks_matched,
+                max_px: ev.max_motion_px.map(f64::to_bits),
+                median_px: ev.median_motion_px.map(f64::to_bits),
+                median_m: ev.median_motion_m.map(f64::to_bits),
+                check: ev.landmarks,
+            };
+            prop_assert_eq!(got, expected, "frame {}", k);
+            // Ground and horizon hold, so the landmarks decide.
+            let kind = if ev.landmarks == Check::Failed {
+                VerdictKind::Moving
+            } else {
+                VerdictKind::Stuck
+            };
+            prop_assert_eq!(v.kind, kind);
+        }
+    }
+}
