@@ -29,11 +29,14 @@ rust-test:
 bench-build:
 	$(CARGO) bench --workspace --no-run
 
-## The closed loop for 100,000 frames with a bounded timeline streamed to a file: exits non-zero
-## unless every frame, verdict and command is accounted for and the resident memory at the end is
-## within 5 % of its value after warm-up (docs/reliability.md, "Long run").
+## The closed loop for 100,000 frames with a bounded timeline streamed to a file, once in one lap
+## and once restarted every 10,000 frames (the drivers restarted on the same emulators, each lap's
+## timeline handed to the next): each exits non-zero unless every frame, verdict and command is
+## accounted for and the resident memory at the end is within 5 % of its value after warm-up
+## (docs/reliability.md, "Long run" and "Restarts").
 long-run:
 	$(CARGO) run --release -p rover-sim --example long_run
+	$(CARGO) run --release -p rover-sim --example long_run -- --restart-every 10000
 
 fmt:
 	$(CARGO) fmt --all

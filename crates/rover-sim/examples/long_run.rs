@@ -5,7 +5,7 @@
 //! ```text
 //! cargo run --release -p rover-sim --example long_run [-- --frames N --warmup N --every N
 //!     --stream FILE.jsonl --seed N --frame-loss F --keep FRAMES,CHANGES --max-growth PERCENT
-//!     --restart-after S --restart-every FRAMES --respawn]
+//!     --restart-after S --restart-every FRAMES --respawn --no-recycle]
 //! ```
 //!
 //! The course repeats solid ground, a dune, tiled floor and an obstacle, so that the rover
@@ -17,7 +17,10 @@
 //! lap starts the course again with the next seed; each lap's records go to
 //! the same stream, each lap ending with its `end` line. A new lap restarts the drivers on the
 //! same emulators, threads and pseudo-terminals (`ClosedLoop::restart`); with `--respawn`, it
-//! builds a new loop with new emulators instead (the old one is finished and gone first).
+//! builds a new loop with new emulators instead (the old one is finished and gone first). Either
+//! way the finished lap's timeline is handed to the next lap (`ClosedLoop::recycle`), whose
+//! records go into its buffers; `--no-recycle` drops it instead (each lap grows a ring of its
+//! own, as before).
 //!
 //! The checks, from the streamed file alone: in each lap every frame index from 0 to the lap's
 //! frame count is there exactly once, as a judged frame with its verdict or as a dropped frame;
@@ -50,6 +53,7 @@ struct Options {
     restart_after: Option<f64>,
     restart_every: Option<u64>,
     respawn: bool,
+    recycle: bool,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -65,6 +69,7 @@ fn parse_args() -> Result<Options, String> {
         restart_after: None,
         restart_every: None,
         respawn: false,
+        recycle: true,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -89,6 +94,7 @@ fn parse_args() -> Result<Options, String> {
                 )
             }
             "--respawn" => o.respawn = true,
+            "--no-recycle" => o.recycle = false,
             "--restart-every" => {
                 o.restart_every = Some(num("--restart-every", value("--restart-every")?)?.max(1))
             }
@@ -111,7 +117,7 @@ fn parse_args() -> Result<Options, String> {
                 return Err("usage: long_run [--frames N] [--warmup N] [--every N] \
                             [--stream FILE.jsonl] [--seed N] [--frame-loss F] \
                             [--keep FRAMES,CHANGES] [--max-growth PERCENT] [--restart-after S] \
-                            [--restart-every FRAMES] [--respawn]"
+                            [--restart-every FRAMES] [--respawn] [--no-recycle]"
                     .into());
             }
             other => return Err(format!("unknown argument `{other}` (try --help)")),
@@ -125,8 +131,8 @@ fn parse_args() -> Result<Options, String> {
 
 /// Solid ground, a dune, tiled floor, an obstacle, again and again, then solid ground: 60 rounds
 /// (147 m), longer than the rover gets in 100,000 frames (about 107 m), so that one lap fills
-/// the run: the memory check of `make test` covers one lap (restarts settle 2-3 % higher: see
-/// docs/reliability.md, "Restarts").
+/// the run (with `--restart-every`, laps of that many frames: see docs/reliability.md,
+/// "Restarts").
 fn course() -> Result<Course, String> {
     Course::long_run(60).map_err(|e| e.to_string())
 }
@@ -470,6 +476,12 @@ fn run(o: &Options) -> Result<bool, String> {
                 })
         }
         .map_err(|e| e.to_string())?;
+        // The next lap records into this lap's buffers (nothing else of the timeline is read).
+        if o.recycle
+            && let Some(cl) = next.as_mut()
+        {
+            cl.recycle(run.timeline);
+        }
         done += run.counters.frames;
         deployments += run.metrics.deployments;
         ends.push(format!(

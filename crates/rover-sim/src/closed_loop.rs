@@ -66,6 +66,7 @@ use rover_hal::watchdog::Watchdog;
 use serialport::TTYPort;
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
+use terrain_core::frame::GrayImage;
 use terrain_core::motion::VerdictKind;
 use terrain_core::pipeline::{Pipeline, PipelineParams};
 
@@ -361,6 +362,9 @@ pub struct ClosedLoop {
     acc: MetricsAccumulator,
     /// The latest record, when the retention keeps no frame.
     latest: Option<FrameRecord>,
+    /// A recycled timeline's detection snapshot, its buffers refilled for this run's first
+    /// Stuck verdict ([`ClosedLoop::recycle`]); never read as it is.
+    spare_detection: Option<DetectionSnapshot>,
     prev_key: Option<(Mode, VerdictKind, u32)>,
     pending: Vec<(f64, Action)>,
     targets: Vec<ServoTarget>,
@@ -377,6 +381,8 @@ pub struct ClosedLoop {
 struct Reuse {
     twin: Twin,
     pipeline: Pipeline,
+    /// The previous run's gait, loaded from this (kept when the next run's gait is the same).
+    gait: (SimGait, Gait),
 }
 
 impl std::fmt::Debug for ClosedLoop {
@@ -414,6 +420,8 @@ impl ClosedLoop {
     /// the twin, pipeline and controller built for `config`; the records go on to the same
     /// sink. The next run is the one [`ClosedLoop::new`] makes of `config`, its device time
     /// going on from this run's end. Refused before this run ends if `config` is invalid.
+    /// Hand the returned run's timeline back with [`ClosedLoop::recycle`] once it is read, so
+    /// that the next run records into its buffers.
     pub fn restart(mut self, config: SimConfig) -> Result<(SimRun, ClosedLoop)> {
         config.validate()?;
         let run = self.end_run()?;
@@ -428,12 +436,19 @@ impl ClosedLoop {
                 sink,
                 twin,
                 pipeline,
+                gait,
+                config: old_config,
                 ..
             } = this;
             // The drivers go first, while the emulators answer (the RoboClaw's stop on drop).
             drop(motor_driver);
             drop(servo_driver);
-            ((motors, servos, clock), sink, Reuse { twin, pipeline })
+            let reuse = Reuse {
+                twin,
+                pipeline,
+                gait: (old_config.gait, gait),
+            };
+            ((motors, servos, clock), sink, reuse)
             // The rest of this run (buffers, records) is freed here, before the next run
             // allocates its own: built beside it, the next run's buffers would land beside the
             // old ones and each restart would leave the allocator's heap larger. The twin and
@@ -445,6 +460,45 @@ impl ClosedLoop {
         Ok((run, next))
     }
 
+    /// Hands this loop the timeline of a run that is done with (typically the [`SimRun`] that
+    /// [`ClosedLoop::restart`] returned, once read). Its records are cleared; its buffers (the
+    /// frame ring, the changes, events and stuck intervals) hold this run's records from now
+    /// on, those recorded so far moved into them, and its detection snapshot's buffers take
+    /// this run's first Stuck frame. A restarted run then grows no ring of its own, and the
+    /// memory of a loop restarted again and again stays that of its first lap
+    /// (docs/reliability.md, "Restarts"). Nothing of the old contents is kept: the run records
+    /// what it would have recorded without it. A buffer smaller than this loop's own is
+    /// dropped, and one with room for more than twice what [`SimConfig::retention`] keeps is
+    /// shrunk.
+    ///
+    /// ```
+    /// use rover_sim::closed_loop::{ClosedLoop, SimConfig};
+    /// use rover_sim::timeline::Retention;
+    ///
+    /// let mut config = SimConfig::builtin("sand")?;
+    /// config.duration_s = 2.0;
+    /// config.retention = Retention::Recent { frames: 8, changes: 4 };
+    /// let mut cl = ClosedLoop::new(config.clone())?;
+    /// while cl.step_frame()?.is_some() {}
+    /// let (first, mut next) = cl.restart(config)?;
+    /// assert_eq!(first.timeline.frames.len(), 8);
+    /// let room = first.timeline.frames.capacity();
+    /// next.recycle(first.timeline);
+    /// assert_eq!(next.timeline().frames.len(), 1, "only the new run's first frame");
+    /// assert_eq!(next.timeline().frames.capacity(), room);
+    /// # Ok::<(), rover_sim::Error>(())
+    /// ```
+    pub fn recycle(&mut self, old: Timeline) {
+        let retention = self.config.retention;
+        let detection =
+            self.timeline
+                .adopt_buffers(old, retention.frame_bound(), retention.change_bound());
+        // Kept only while this run has no snapshot of its own (it takes one at most).
+        if self.spare_detection.is_none() && self.timeline.detection.is_none() {
+            self.spare_detection = detection;
+        }
+    }
+
     fn build(
         config: SimConfig,
         sink: Option<Box<dyn TimelineSink>>,
@@ -453,7 +507,20 @@ impl ClosedLoop {
     ) -> Result<Self> {
         let wall_start = Instant::now();
         config.validate()?;
-        let gait = config.gait.load()?;
+        // The previous run's gait when it is the same (a gait's TOML is parsed once, not at
+        // every restart).
+        let (reuse, old_gait) = match reuse {
+            Some(Reuse {
+                twin,
+                pipeline,
+                gait,
+            }) => (Some((twin, pipeline)), Some(gait)),
+            None => (None, None),
+        };
+        let gait = match old_gait {
+            Some((from, gait)) if from == config.gait => gait,
+            _ => config.gait.load()?,
+        };
         let limits = config.servo_limits.clone();
         gait.validate(&limits)
             .map_err(|e| Error::Device(format!("gait `{}`: {e}", gait.name())))?;
@@ -475,7 +542,7 @@ impl ClosedLoop {
             .map(|z| z.end)
             .reduce(f64::max);
         let (twin, old_pipeline) = match reuse {
-            Some(Reuse { mut twin, pipeline }) => {
+            Some((mut twin, pipeline)) => {
                 twin.renew(
                     course,
                     config.rover,
@@ -593,6 +660,7 @@ impl ClosedLoop {
             counters: Counters::default(),
             acc,
             latest: None,
+            spare_detection: None,
             prev_key: None,
             pending: Vec::new(),
             targets: Vec::new(),
@@ -913,16 +981,32 @@ impl ClosedLoop {
                 && let (Some(report), Some(mask)) =
                     (self.pipeline.report(), self.pipeline.landmark_mask())
             {
-                self.timeline.detection = Some(DetectionSnapshot {
-                    time: now,
-                    frame: self.twin.frame().clone(),
-                    landmark_mask: mask.clone(),
-                    signature: report.signature,
-                    horizon: report.horizon,
-                    regions: report.regions.clone(),
-                    verdict,
-                    truth: self.truth,
-                });
+                let snapshot = match self.spare_detection.take() {
+                    // A recycled snapshot's buffers, every field overwritten.
+                    Some(mut s) => {
+                        s.time = now;
+                        copy_image(&mut s.frame, self.twin.frame());
+                        copy_image(&mut s.landmark_mask, mask);
+                        s.signature = report.signature;
+                        s.horizon = report.horizon;
+                        s.regions.clear();
+                        s.regions.extend_from_slice(&report.regions);
+                        s.verdict = verdict;
+                        s.truth = self.truth;
+                        s
+                    }
+                    None => DetectionSnapshot {
+                        time: now,
+                        frame: self.twin.frame().clone(),
+                        landmark_mask: mask.clone(),
+                        signature: report.signature,
+                        horizon: report.horizon,
+                        regions: report.regions.clone(),
+                        verdict,
+                        truth: self.truth,
+                    },
+                };
+                self.timeline.detection = Some(snapshot);
                 let x = self.truth.x;
                 self.push_event(now, EventKind::FirstStuckVerdict { x })?;
             }
@@ -1011,6 +1095,15 @@ impl ClosedLoop {
             self.push_event(now, EventKind::Ended(r))?;
         }
         Ok(reason.is_some())
+    }
+}
+
+/// `src` copied into `dst`, in `dst`'s buffer when the sizes are equal.
+fn copy_image(dst: &mut GrayImage, src: &GrayImage) {
+    if dst.dimensions() == src.dimensions() {
+        dst.as_raw_mut().copy_from_slice(src.as_raw());
+    } else {
+        *dst = src.clone();
     }
 }
 

@@ -247,6 +247,55 @@ pub struct Timeline {
 }
 
 impl Timeline {
+    /// Empties the timeline (frames, changes, events, stuck intervals, detection snapshot),
+    /// keeping the capacity of its buffers: a timeline handed back to a new run
+    /// ([`ClosedLoop::recycle`](crate::closed_loop::ClosedLoop::recycle)) records into the
+    /// memory it already has.
+    ///
+    /// ```
+    /// use rover_sim::timeline::{Event, EventKind, Timeline};
+    ///
+    /// let mut t = Timeline::default();
+    /// t.events.push(Event { time: 1.0, kind: EventKind::DetectorReset });
+    /// let capacity = t.events.capacity();
+    /// t.clear();
+    /// assert!(t.events.is_empty() && t.detection.is_none());
+    /// assert_eq!(t.events.capacity(), capacity);
+    /// ```
+    pub fn clear(&mut self) {
+        self.frames.clear();
+        self.recent_changes.clear();
+        self.events.clear();
+        self.stuck_intervals.clear();
+        self.detection = None;
+    }
+
+    /// Takes the buffers of `spare` (a timeline done with) where they are at least as large as
+    /// this one's, moving this timeline's records into them in order; the other buffers are
+    /// dropped. Nothing of `spare`'s records is kept; its detection snapshot is returned for
+    /// its buffers (to be overwritten whole). Afterwards no buffer holds more than twice
+    /// `frame_bound` (frames) or `change_bound` (changes, events, stuck intervals) records'
+    /// room, or 8, whichever is larger (`None`: no limit), so that a large spare does not
+    /// stay with a bounded run.
+    pub(crate) fn adopt_buffers(
+        &mut self,
+        mut spare: Timeline,
+        frame_bound: Option<usize>,
+        change_bound: Option<usize>,
+    ) -> Option<DetectionSnapshot> {
+        let detection = spare.detection.take();
+        spare.clear();
+        adopt_deque(&mut self.frames, spare.frames, frame_bound);
+        adopt_deque(&mut self.recent_changes, spare.recent_changes, change_bound);
+        adopt_vec(&mut self.events, spare.events, change_bound);
+        adopt_vec(
+            &mut self.stuck_intervals,
+            spare.stuck_intervals,
+            change_bound,
+        );
+        detection
+    }
+
     /// The frames at which the mode, the verdict's kind or the number of deployments changed
     /// (the first frame included): a short timeline to print. Found in
     /// [`Timeline::frames`]; under a bounded [`Retention`], [`Timeline::recent_changes`] holds
@@ -272,6 +321,36 @@ impl Timeline {
     /// Every action carried out, with the simulated time it was carried out at.
     pub fn actions(&self) -> impl Iterator<Item = &(f64, Action)> + '_ {
         self.frames.iter().flat_map(|r| r.actions.iter())
+    }
+}
+
+/// The room a buffer bounded to `bound` records may keep (see [`Timeline::adopt_buffers`]).
+fn room(bound: Option<usize>) -> usize {
+    bound.map_or(usize::MAX, |b| b.saturating_mul(2).max(8))
+}
+
+/// `mine` moved into the empty `spare` if `spare` has as much room or more (see
+/// [`Timeline::adopt_buffers`]).
+fn adopt_deque<T>(mine: &mut VecDeque<T>, mut spare: VecDeque<T>, bound: Option<usize>) {
+    if spare.capacity() >= mine.capacity() {
+        spare.extend(mine.drain(..));
+        *mine = spare;
+    }
+    let room = room(bound);
+    if mine.capacity() > room {
+        mine.shrink_to(room.max(mine.len()));
+    }
+}
+
+/// As [`adopt_deque`], for a `Vec`.
+fn adopt_vec<T>(mine: &mut Vec<T>, mut spare: Vec<T>, bound: Option<usize>) {
+    if spare.capacity() >= mine.capacity() {
+        spare.append(mine);
+        *mine = spare;
+    }
+    let room = room(bound);
+    if mine.capacity() > room {
+        mine.shrink_to(room.max(mine.len()));
     }
 }
 

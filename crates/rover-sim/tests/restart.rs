@@ -1,5 +1,6 @@
 //! A run restarted on the same emulators (`ClosedLoop::restart`): the drivers are opened again
-//! on the same threads and pseudo-terminals, and the new run is the run a fresh loop makes.
+//! on the same threads and pseudo-terminals, and the new run is the run a fresh loop makes,
+//! also when it records into the old run's timeline (`ClosedLoop::recycle`).
 
 use rover_hal::emulator::ManualClock;
 use rover_hal::motor::MotorController;
@@ -8,7 +9,8 @@ use rover_sim::closed_loop::{ClosedLoop, SimConfig, SimRun};
 use rover_sim::course::{Course, ZoneKind};
 use rover_sim::devices::{EmulatedMotors, EmulatedServos, MOTOR_COMMAND_LOG};
 use rover_sim::physics::RoverParams;
-use rover_sim::timeline::Counters;
+use rover_sim::timeline::{Counters, FrameRecord, Retention};
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 /// A small, fast configuration (120x90 frames at 5 fps) on solid ground, a dune, solid ground.
@@ -240,4 +242,179 @@ fn a_renewed_twin_renders_and_steps_as_a_fresh_one() {
             )
             .is_err()
     );
+}
+
+/// `config` keeping the latest `frames` frames and `changes` changes.
+fn bounded(mut c: SimConfig, frames: usize, changes: usize) -> SimConfig {
+    c.retention = Retention::Recent { frames, changes };
+    c
+}
+
+/// The whole timeline of two runs is the same (frames, changes, events, stuck intervals and
+/// the detection snapshot), as are their counters and metrics.
+fn assert_same_timeline(a: &SimRun, b: &SimRun) {
+    assert_same_run(a, b);
+    assert_eq!(a.timeline.recent_changes, b.timeline.recent_changes);
+    assert_eq!(a.timeline.stuck_intervals, b.timeline.stuck_intervals);
+    assert_eq!(a.timeline.detection, b.timeline.detection);
+}
+
+/// Where a deque's records lie: the lowest and highest record addresses.
+fn span<T>(d: &VecDeque<T>) -> (usize, usize) {
+    let addrs = d.iter().map(|r| r as *const T as usize);
+    (addrs.clone().min().unwrap(), addrs.max().unwrap())
+}
+
+#[test]
+fn a_recycled_timeline_keeps_its_buffers_and_nothing_of_the_old_run() {
+    // The old run reaches the dune: frames, changes, events, a stuck interval and the
+    // detection snapshot are all there to be left behind.
+    let mut cl = ClosedLoop::new(bounded(config(1, 30.0), 16, 4)).unwrap();
+    while cl.step_frame().unwrap().is_some() {}
+    // The new run ends before the dune: no stall, no snapshot of its own.
+    let short = bounded(config(2, 2.0), 16, 4);
+    let (old, mut next) = cl.restart(short.clone()).unwrap();
+    let t = &old.timeline;
+    assert_eq!(t.frames.len(), 16);
+    assert!(t.detection.is_some() && !t.stuck_intervals.is_empty());
+    assert_eq!(t.events.len(), 4);
+    assert!(!t.recent_changes.is_empty());
+    let frames_room = t.frames.capacity();
+    let (lo, hi) = span(&t.frames);
+    let changes_room = t.recent_changes.capacity();
+    let events = (t.events.as_ptr(), t.events.capacity());
+    let intervals = (t.stuck_intervals.as_ptr(), t.stuck_intervals.capacity());
+    let fresh_loop = ClosedLoop::new(short.clone()).unwrap();
+    // What the new run has recorded so far (its first frame, its first events) is kept.
+    let first = next.timeline().clone();
+    assert_eq!(first.frames.len(), 1);
+    assert_eq!(&first, fresh_loop.timeline());
+    next.recycle(old.timeline);
+    let t = next.timeline();
+    assert_eq!(t, &first, "the records are the new run's only");
+    assert_eq!(t.frames.capacity(), frames_room);
+    let size = std::mem::size_of::<FrameRecord>();
+    let at = span(&t.frames).0;
+    assert!(
+        at + size * frames_room > hi && at < lo + size * frames_room,
+        "the new frame lies in the old ring"
+    );
+    assert_eq!(t.recent_changes.capacity(), changes_room);
+    assert_eq!((t.events.as_ptr(), t.events.capacity()), events);
+    assert_eq!(
+        (t.stuck_intervals.as_ptr(), t.stuck_intervals.capacity()),
+        intervals
+    );
+    assert!(t.detection.is_none() && t.stuck_intervals.is_empty());
+    assert_eq!(counted(next.counters()), counted(fresh_loop.counters()));
+    // To the end, the run is the fresh run: nothing of the old one shows up.
+    let recycled = next.run().unwrap();
+    let fresh = fresh_loop.run().unwrap();
+    assert!(fresh.timeline.detection.is_none() && fresh.counters.stuck_intervals == 0);
+    assert_same_timeline(&recycled, &fresh);
+    assert_eq!(counted(&recycled.counters), counted(&fresh.counters));
+}
+
+#[test]
+fn a_recycled_detection_snapshot_is_refilled_with_the_new_runs_stall() {
+    let mut cl = ClosedLoop::new(config(1, 30.0)).unwrap();
+    while cl.step_frame().unwrap().is_some() {}
+    let (old, mut next) = cl.restart(config(2, 30.0)).unwrap();
+    let snapshot = old.timeline.detection.as_ref().unwrap();
+    let buffers = (
+        snapshot.frame.as_raw().as_ptr(),
+        snapshot.landmark_mask.as_raw().as_ptr(),
+    );
+    let before = snapshot.clone();
+    next.recycle(old.timeline);
+    let recycled = next.run().unwrap();
+    let fresh = ClosedLoop::new(config(2, 30.0)).unwrap().run().unwrap();
+    let d = recycled.timeline.detection.as_ref().unwrap();
+    assert_ne!(
+        d, &before,
+        "the new run's stall (another seed), not the old one's"
+    );
+    assert_ne!(d.frame, before.frame);
+    assert_eq!(
+        (d.frame.as_raw().as_ptr(), d.landmark_mask.as_raw().as_ptr()),
+        buffers
+    );
+    assert_same_timeline(&recycled, &fresh);
+}
+
+#[test]
+fn a_large_recycled_timeline_is_cut_to_the_new_retention() {
+    // Everything of a 30 s run (151 frames) handed to a run that keeps 8 frames and 2 changes.
+    let full = ClosedLoop::new(config(1, 30.0)).unwrap().run().unwrap();
+    assert!(full.timeline.frames.capacity() > 100);
+    let (_, mut next) = ClosedLoop::new(config(3, 1.0))
+        .unwrap()
+        .restart(bounded(config(2, 30.0), 8, 2))
+        .unwrap();
+    next.recycle(full.timeline);
+    let t = next.timeline();
+    assert!(t.frames.capacity() <= 16, "{}", t.frames.capacity());
+    assert!(t.events.capacity() <= 8, "{}", t.events.capacity());
+    assert!(t.stuck_intervals.capacity() <= 8);
+    let recycled = next.run().unwrap();
+    let fresh = ClosedLoop::new(bounded(config(2, 30.0), 8, 2))
+        .unwrap()
+        .run()
+        .unwrap();
+    assert_same_timeline(&recycled, &fresh);
+    // Keeping nothing: a recycled timeline changes nothing either.
+    let mut none = config(4, 5.0);
+    none.retention = Retention::None;
+    let (old, mut next) = ClosedLoop::new(config(1, 5.0))
+        .unwrap()
+        .restart(none.clone())
+        .unwrap();
+    next.recycle(old.timeline);
+    let recycled = next.run().unwrap();
+    assert!(recycled.timeline.frames.is_empty() && recycled.timeline.events.is_empty());
+    assert_same_timeline(&recycled, &ClosedLoop::new(none).unwrap().run().unwrap());
+}
+
+#[test]
+fn chained_restarts_recycling_each_timeline_match_fresh_runs() {
+    let keep = |seed, s| bounded(config(seed, s), 32, 8);
+    let mut cl = ClosedLoop::new(keep(3, 12.0)).unwrap();
+    let mut room = None;
+    for seed in 4..8 {
+        while cl.step_frame().unwrap().is_some() {}
+        let (run, mut next) = cl.restart(keep(seed, 12.0)).unwrap();
+        let ring = run.timeline.frames.capacity();
+        // From the second restart on, the ring handed back is the one the first run grew.
+        assert_eq!(*room.get_or_insert(ring), ring);
+        next.recycle(run.timeline);
+        cl = next;
+    }
+    let last = cl.run().unwrap();
+    assert_eq!(Some(last.timeline.frames.capacity()), room);
+    let fresh = ClosedLoop::new(keep(7, 12.0)).unwrap().run().unwrap();
+    assert_same_timeline(&last, &fresh);
+}
+
+#[test]
+fn a_restart_with_another_gait_walks_that_gait() {
+    use rover_hal::gait::BuiltinGait;
+    use rover_sim::closed_loop::SimGait;
+    let six = || {
+        let mut c = config(2, 30.0);
+        c.gait = SimGait::Builtin(BuiltinGait::SixLeg);
+        c
+    };
+    let mut cl = ClosedLoop::new(config(1, 5.0)).unwrap();
+    while cl.step_frame().unwrap().is_some() {}
+    let (old, mut next) = cl.restart(six()).unwrap();
+    let name = |g: BuiltinGait| g.load().unwrap().name().to_string();
+    assert_eq!(old.gait, name(BuiltinGait::FourLeg));
+    assert_eq!(next.gait().name(), name(BuiltinGait::SixLeg));
+    assert_ne!(old.gait, next.gait().name());
+    next.recycle(old.timeline);
+    let restarted = next.run().unwrap();
+    let fresh = ClosedLoop::new(six()).unwrap().run().unwrap();
+    assert!(fresh.metrics.deployments >= 1, "the legs walk");
+    assert_eq!(restarted.gait, fresh.gait);
+    assert_same_timeline(&restarted, &fresh);
 }
