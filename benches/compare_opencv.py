@@ -25,6 +25,15 @@ inside the binding, so the Python-side time of the same call minus it is the cal
 (replayed alone, as criterion does) and right after OpenCV's pipeline on the same frame (as in
 the main table, where OpenCV's label images push the frame out of the caches).
 
+Where the frame comes from: in the main table each frame's calls go wheelleg, OpenCV, wheelleg
+with labels, ``cv2.sumElems``, so wheelleg's call is the first touch of its frame since the
+previous pass over the frames, about 8 frames of OpenCV's and wheelleg's label images earlier
+(some 15 MB each at 1280x720): more than the L3, so the frame, its page tables and the
+pipeline's own scratch come from memory, behind caches full of dirty lines. That is the
+criterion group ``pipeline_dirty`` (64 MiB written before each call), not ``pipeline_cold``
+(8 MiB written: the frame stays in L3). The same holds for ``--overhead`` at 1280x720 and up,
+for both columns: its "hot" pass over the frames comes after the previous pass's OpenCV calls.
+
     python benches/compare_opencv.py                 # synthetic frames at the bench sizes
     python benches/compare_opencv.py --images DIR    # also every image in DIR (as grey)
     python benches/compare_opencv.py --smoke         # CI: small frames, agreement only

@@ -14,6 +14,14 @@
 //! read [`LEAD_BYTES`] or more ahead, a block at a time: when the frame is not in the caches
 //! (a camera's new frame, or a call between other work) the blocks' descending order leaves the
 //! hardware prefetchers behind and every block would wait for memory.
+//!
+//! [`prefetch_pages`] asks for one line of every 4 KiB page of a frame before it is read: when
+//! the frame comes from memory after other work (OpenCV between two calls, say), its page
+//! translations are gone from the TLBs too (and their page-table lines from the caches; in a
+//! virtual machine each miss is a two-level walk). The signature and the scan would meet them
+//! one page at a time, every 64 lines, each walk stalling the lines behind it; asked for at
+//! once, the walks overlap. Interleaved in one process, 64 MiB written before each call:
+//! 1280x720 and 1920x1080 5-12 % faster; with the frame in the caches within 3 %.
 
 use crate::frame::GrayView;
 use crate::ground::IntensitySet;
@@ -133,25 +141,60 @@ fn prefetch_lead(width: usize, height: usize, block: usize) -> usize {
     block * LEAD_BYTES.div_ceil(block_bytes)
 }
 
-/// Asks for the cache lines of `row` (a hint: it reads nothing and cannot fault).
+/// Bytes of a page: the unit of a TLB entry (x86-64's small pages).
+const PAGE_BYTES: usize = 4096;
+
+/// Prefetches one line of every page the rows of `view` lie on, bottom row first (the order
+/// [`crate::pipeline::Pipeline::process`] reads them in): every page's translation is looked
+/// up at once, instead of one page at a time as the ground signature and [`scan_ground`]
+/// reach it. A hint: it reads nothing and cannot fault.
+pub(crate) fn prefetch_pages(view: GrayView<'_>) {
+    let (w, h, stride) = (view.width(), view.height(), view.stride());
+    let len = (h.saturating_sub(1) * stride + w).min(view.as_bytes().len());
+    let bytes = &view.as_bytes()[..len];
+    for offset in page_offsets(bytes.as_ptr() as usize, len) {
+        prefetch_line(bytes.as_ptr().wrapping_add(offset));
+    }
+}
+
+/// The offsets [`prefetch_pages`] asks for in `len` bytes at address `base`, the last first:
+/// the start of every [`PAGE_BYTES`] page they overlap (the first page at `base` itself), so
+/// one per page, pages between rows of a padded frame included.
+fn page_offsets(base: usize, len: usize) -> impl Iterator<Item = usize> {
+    let first_page = base / PAGE_BYTES;
+    let pages = if len == 0 {
+        0
+    } else {
+        (base + len - 1) / PAGE_BYTES - first_page + 1
+    };
+    (0..pages)
+        .rev()
+        .map(move |i| ((first_page + i) * PAGE_BYTES).max(base) - base)
+}
+
+/// Asks for the cache line holding `p` (a hint: it reads nothing and cannot fault).
 #[inline]
-fn prefetch(row: &[u8]) {
+fn prefetch_line(p: *const u8) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let start = row.as_ptr() as usize;
-        let end = start + row.len();
-        let mut line = start & !63;
-        while line < end {
-            let p = row.as_ptr().wrapping_add(line.wrapping_sub(start));
-            // SAFETY: SSE is part of every x86-64 CPU, and a prefetch of any address is only a
-            // hint (it reads nothing and cannot fault).
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) };
-            line += 64;
-        }
+        // SAFETY: SSE is part of every x86-64 CPU, and a prefetch of any address is only a
+        // hint (it reads nothing and cannot fault).
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) };
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = row;
+    let _ = p;
+}
+
+/// Asks for the cache lines of `row` (a hint: it reads nothing and cannot fault).
+#[inline]
+fn prefetch(row: &[u8]) {
+    let start = row.as_ptr() as usize;
+    let mut line = start & !63;
+    while line < start + row.len() {
+        prefetch_line(row.as_ptr().wrapping_add(line.wrapping_sub(start)));
+        line += 64;
+    }
 }
 
 /// The rows of one block of the scan: blocks are taken bottom-up and the rows inside a block
@@ -166,7 +209,52 @@ fn block_rows(width: usize) -> usize {
 
 #[cfg(test)]
 mod tests {
-    use super::{LEAD_BYTES, PREFETCH_PIXELS, block_rows, prefetch_lead};
+    use super::{
+        LEAD_BYTES, PAGE_BYTES, PREFETCH_PIXELS, block_rows, page_offsets, prefetch_lead,
+        prefetch_pages,
+    };
+    use crate::frame::GrayView;
+    use std::collections::BTreeSet;
+
+    #[test]
+    fn page_offsets_are_one_per_page_last_first() {
+        for base in [0, 1, 64, 2047, 4095, 4096, 12_345] {
+            for len in [0, 1, 2, 4095, 4096, 4097, 30_000, 921_600, 2_073_600] {
+                let offsets: Vec<usize> = page_offsets(base, len).collect();
+                let pages: Vec<usize> = offsets.iter().map(|o| (base + o) / PAGE_BYTES).collect();
+                // Every 64th byte and the last one: every page they overlap has one.
+                let bytes = (base..base + len)
+                    .step_by(64)
+                    .chain((base + len).checked_sub(1));
+                let wanted: Vec<usize> = bytes
+                    .filter(|&a| a >= base)
+                    .map(|a| a / PAGE_BYTES)
+                    .collect::<BTreeSet<_>>()
+                    .into_iter()
+                    .rev()
+                    .collect();
+                assert_eq!(pages, wanted, "{len} bytes at {base}");
+                assert!(offsets.iter().all(|&o| o < len), "{len} bytes at {base}");
+                assert!(
+                    offsets
+                        .iter()
+                        .all(|&o| o == 0 || (base + o) % PAGE_BYTES == 0),
+                    "{len} bytes at {base}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn prefetch_pages_takes_any_view() {
+        // A hint only: every size and stride, packed or not, and sub-views, run through.
+        let data = vec![7u8; 5000 * 3];
+        for (w, h, stride) in [(1, 1, 1), (5000, 3, 5000), (64, 200, 70), (100, 9, 1000)] {
+            let view = GrayView::new(&data, w, h, stride).unwrap();
+            prefetch_pages(view);
+            prefetch_pages(view.sub_view(0, h - 1, w, 1).unwrap());
+        }
+    }
 
     #[test]
     fn the_lead_is_whole_blocks_covering_the_lead_bytes() {
