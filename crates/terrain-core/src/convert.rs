@@ -298,6 +298,8 @@ pub struct ResizeScratch {
     /// taps: the column weights as `i16`, `taps16` (8 or 16; 0: not available) per column.
     x_weights16: Vec<i16>,
     taps16: usize,
+    /// The AVX2 resize's 16-bit column sums (read only by the x86-64 kernels).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     cols16: Vec<u16>,
     /// Weighted column sums of the current output row.
     cols32: Vec<u32>,

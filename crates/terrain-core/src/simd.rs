@@ -5,9 +5,9 @@
 //! and the bitmask of the pixels in a set, 64 pixels per `u64` word, bit `i` of word `k` being
 //! pixel `64 k + i` (landmarks and connected components: runs are found from the bitmask with
 //! trailing-zero counts). Each has a portable scalar implementation and, on x86-64, AVX2 and
-//! AVX-512 (F, BW, VL) ones chosen at run time. Every level gives bit-identical results: integer
-//! arithmetic only. On aarch64 the scalar path runs (a NEON level is the natural next
-//! addition: [`Dispatch`] is `#[non_exhaustive]` for it).
+//! AVX-512 (F, BW, VL) ones chosen at run time; on aarch64 a NEON one ([`Dispatch::Neon`]:
+//! NEON is part of every aarch64 CPU, so that level is always supported there and never on
+//! x86-64). Every level gives bit-identical results: integer arithmetic only.
 //!
 //! [`Dispatch::Auto`] (the default everywhere) picks [`default_dispatch`]: the best level the
 //! CPU supports unless [`set_default_dispatch`] chose another. A pipeline or a region scratch
@@ -43,10 +43,17 @@ pub enum Dispatch {
     Avx2,
     /// x86-64 AVX-512 F, BW and VL (with POPCNT and BMI1).
     Avx512,
+    /// aarch64 NEON (Advanced SIMD, in every aarch64 CPU).
+    Neon,
 }
 
-/// Every concrete level, from the plainest to the widest.
-const LEVELS: [Dispatch; 3] = [Dispatch::Scalar, Dispatch::Avx2, Dispatch::Avx512];
+/// Every concrete level, from the plainest to the widest (of each architecture).
+const LEVELS: [Dispatch; 4] = [
+    Dispatch::Scalar,
+    Dispatch::Avx2,
+    Dispatch::Avx512,
+    Dispatch::Neon,
+];
 
 impl Dispatch {
     /// Whether this CPU can run the level (`Auto` always can).
@@ -67,7 +74,8 @@ impl Dispatch {
                     && std::arch::is_x86_feature_detected!("popcnt")
                     && std::arch::is_x86_feature_detected!("bmi1")
             }
-            #[cfg(not(target_arch = "x86_64"))]
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => true,
             _ => false,
         }
     }
@@ -108,13 +116,14 @@ impl Dispatch {
         }
     }
 
-    /// A short lower-case name: `auto`, `scalar`, `avx2`, `avx512`.
+    /// A short lower-case name: `auto`, `scalar`, `avx2`, `avx512`, `neon`.
     pub fn name(self) -> &'static str {
         match self {
             Dispatch::Auto => "auto",
             Dispatch::Scalar => "scalar",
             Dispatch::Avx2 => "avx2",
             Dispatch::Avx512 => "avx512",
+            Dispatch::Neon => "neon",
         }
     }
 
@@ -124,6 +133,7 @@ impl Dispatch {
             Dispatch::Scalar => 1,
             Dispatch::Avx2 => 2,
             Dispatch::Avx512 => 3,
+            Dispatch::Neon => 4,
         }
     }
 
@@ -133,6 +143,7 @@ impl Dispatch {
             1 => Some(Dispatch::Scalar),
             2 => Some(Dispatch::Avx2),
             3 => Some(Dispatch::Avx512),
+            4 => Some(Dispatch::Neon),
             _ => None,
         }
     }
@@ -152,10 +163,11 @@ impl std::str::FromStr for Dispatch {
             Dispatch::Scalar,
             Dispatch::Avx2,
             Dispatch::Avx512,
+            Dispatch::Neon,
         ]
         .into_iter()
         .find(|d| d.name().eq_ignore_ascii_case(s))
-        .ok_or_else(|| Error::param("dispatch", s, "must be auto, scalar, avx2 or avx512"))
+        .ok_or_else(|| Error::param("dispatch", s, "must be auto, scalar, avx2, avx512 or neon"))
     }
 }
 
@@ -223,12 +235,14 @@ impl Kernels {
 
     /// The concrete level.
     #[inline]
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(crate) fn level(&self) -> Dispatch {
         self.level
     }
 
     /// Whether the level is [`Dispatch::Avx512`] (F, BW, VL, POPCNT, BMI1 guaranteed).
     #[inline]
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(crate) fn is_avx512(&self) -> bool {
         self.level == Dispatch::Avx512
     }
@@ -243,6 +257,8 @@ impl Kernels {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Dispatch::Avx2 => unsafe { x86::sums_avx2(row) },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::sums(row),
             _ => scalar::sums(row),
         }
     }
@@ -265,6 +281,8 @@ impl Kernels {
             Dispatch::Avx2 if row.len() >= 32 && x0 < x1 => unsafe {
                 x86::run_sum_avx2(row, x0, x1)
             },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::sum(px),
             _ => scalar::sum(px),
         }
     }
@@ -284,6 +302,8 @@ impl Kernels {
             // SAFETY: the level was checked to be supported by this CPU when it was resolved,
             // and `bits` selects only bytes inside `pixels`.
             Dispatch::Avx512 => unsafe { x86::masked_sum_avx512(pixels, bits) },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::masked_sum(pixels, bits),
             _ => scalar::masked_sum(pixels, bits),
         }
     }
@@ -327,6 +347,8 @@ impl Kernels {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Dispatch::Avx2 => unsafe { x86::count_avx2(row, lo, span) },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::count(row, lo, span),
             _ => scalar::count(row, lo, span),
         };
         if inside { n } else { row.len() - n }
@@ -345,6 +367,8 @@ impl Kernels {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Dispatch::Avx2 => unsafe { x86::bits_avx2(row, lo, span, words) },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::bits(row, lo, span, words),
             _ => scalar::bits(row, lo, span, words),
         };
         if inside {
@@ -396,6 +420,8 @@ impl Kernels {
                     scalar::bits(row, blo, bspan, words),
                 )
             }
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::count_and_bits(row, clo, cspan, blo, bspan, words),
             _ => (
                 scalar::count(row, clo, cspan),
                 scalar::bits(row, blo, bspan, words),
@@ -432,6 +458,10 @@ impl Kernels {
             Dispatch::Avx2 => unsafe {
                 x86::count_and_bits_rows_avx2(view, rows, count_set, bits_set, words, out)
             },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => {
+                neon::count_and_bits_rows(view, rows, count_set, bits_set, words, out)
+            }
             _ => {
                 for ((y, w), o) in rows.zip(words.chunks_exact_mut(nw)).zip(out.iter_mut()) {
                     *o = self.count_and_bits(view.row(y), count_set, bits_set, w);
@@ -463,6 +493,9 @@ fn invert(words: &mut [u64], width: usize) {
         *last &= tail_mask(width);
     }
 }
+
+#[cfg(target_arch = "aarch64")]
+mod neon;
 
 /// The portable implementations: plain loops (which LLVM may vectorise for the build's
 /// baseline target) and SWAR interval tests, 8 pixels per `u64`.

@@ -337,7 +337,7 @@ fn one_scratch_across_levels_and_sizes() {
 #[test]
 fn unsupported_levels_are_errors() {
     let src = [1u8, 2, 3];
-    for level in [Dispatch::Avx2, Dispatch::Avx512] {
+    for level in [Dispatch::Avx2, Dispatch::Avx512, Dispatch::Neon] {
         let mut dst = GrayImage::new(1, 1).unwrap();
         let r = to_gray_dispatch(&src, 1, 1, 3, PixelFormat::Rgb8, &mut dst, level);
         assert_eq!(r.is_ok(), level.is_supported());

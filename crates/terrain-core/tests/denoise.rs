@@ -187,7 +187,7 @@ fn a_wrong_destination_size_is_a_typed_error() {
 fn an_unsupported_level_is_a_typed_error() {
     let src = GrayImage::filled(40, 30, 9).unwrap();
     let mut dst = GrayImage::new(40, 30).unwrap();
-    for level in [Dispatch::Avx2, Dispatch::Avx512] {
+    for level in [Dispatch::Avx2, Dispatch::Avx512, Dispatch::Neon] {
         let r = denoise_dispatch(src.view(), &mut dst, Denoise::Box3, level);
         if level.is_supported() {
             assert!(r.is_ok());

@@ -484,6 +484,7 @@ fn dispatch_names_levels_and_refuses_what_the_cpu_lacks() {
         Dispatch::Scalar,
         Dispatch::Avx2,
         Dispatch::Avx512,
+        Dispatch::Neon,
     ] {
         assert_eq!(d.name().parse::<Dispatch>().unwrap(), d);
         assert_eq!(d.to_string(), d.name());
@@ -520,4 +521,38 @@ fn default_dispatch_can_be_forced_and_restored() {
     set_default_dispatch(Dispatch::Auto).unwrap();
     assert_eq!(default_dispatch(), Dispatch::detect());
     assert_eq!(best, scalar);
+}
+
+/// With `WHEELLEG_REQUIRE_AVX512=1` (set by `make avx512-emu` in its emulated AVX-512 guest),
+/// the AVX-512 level must be among the levels every test here runs and be the widest one
+/// detected: a CPU (or emulator) without it fails instead of silently testing fewer levels.
+#[test]
+fn avx512_is_among_the_levels_tested_when_required() {
+    let levels: Vec<Dispatch> = Dispatch::available().collect();
+    eprintln!("dispatch levels available: {levels:?}");
+    if std::env::var("WHEELLEG_REQUIRE_AVX512").is_ok_and(|v| v == "1") {
+        assert!(
+            levels.contains(&Dispatch::Avx512),
+            "WHEELLEG_REQUIRE_AVX512=1 but this CPU runs only {levels:?}"
+        );
+        assert_eq!(Dispatch::detect(), Dispatch::Avx512);
+    }
+}
+
+/// On aarch64 the NEON level is always among the levels every test here runs, and the one
+/// detected; on x86-64 it is never supported and selecting it is a typed error.
+#[test]
+fn neon_is_tested_on_aarch64_and_refused_elsewhere() {
+    let levels: Vec<Dispatch> = Dispatch::available().collect();
+    if cfg!(target_arch = "aarch64") {
+        assert_eq!(levels, [Dispatch::Scalar, Dispatch::Neon]);
+        assert_eq!(Dispatch::detect(), Dispatch::Neon);
+        assert_eq!("NEON".parse::<Dispatch>().unwrap(), Dispatch::Neon);
+    } else {
+        assert!(!levels.contains(&Dispatch::Neon), "{levels:?}");
+        let err = Dispatch::Neon.resolve().unwrap_err();
+        assert!(err.to_string().contains("does not support"), "{err}");
+        assert!(set_default_dispatch(Dispatch::Neon).is_err());
+        assert_ne!(default_dispatch(), Dispatch::Neon);
+    }
 }
