@@ -5,6 +5,8 @@ CARGO ?= cargo
 
 include mk/python.mk
 include mk/fuzz.mk
+include mk/aarch64.mk
+include mk/avx512.mk
 
 ## The main job on the built-in default (no hardware): the digital twin's closed loop on solid
 ## ground then a sand dune with the four-leg gait. Builds .venv and the package (py-build), prints
@@ -15,8 +17,10 @@ demo: py-build
 
 ## Every test: formatting, lints and rustdoc warnings, Rust tests (doc tests included), benches
 ## build, the 100,000-frame long run of the twin, the Python package built with pip into .venv
-## with its lints, stubs and pytest suite, and every fuzz target for 30 seconds.
-test: lint rust-test bench-build long-run py-check fuzz-smoke
+## with its lints, stubs and pytest suite, every fuzz target for 30 seconds, terrain-core's
+## tests built for aarch64 and run under qemu-user (the NEON level), and its dispatch tests on
+## an emulated AVX-512 CPU (Bochs). The last two install their Debian packages themselves.
+test: lint rust-test bench-build long-run py-check fuzz-smoke aarch64-test avx512-ci
 
 lint:
 	$(CARGO) fmt --all --check
