@@ -41,7 +41,7 @@ const POLICY: RequestPolicy = RequestPolicy {
 };
 
 /// What the latency is read from, on the emulator's clock: (motors stopped, time of the last
-/// valid packet, now).
+/// valid packet while every motor still runs, now).
 type Probe<'a> = Box<dyn Fn() -> (bool, Option<Duration>, Duration) + 'a>;
 
 /// Drives `ctl` from a thread of its own, pauses that thread, and returns the time from the
@@ -82,7 +82,11 @@ fn one_run<M: MotorController + Send + 'static>(
             // while driving. The run measures nothing; the caller repeats it.
             return last_motion.map(|last| now.saturating_sub(last));
         }
-        last_motion = last_valid;
+        // A stop of one motor at a time (the Sabertooth takes a packet per motor) must not
+        // count as the last motion command: the probes give no time once a motor is stopped.
+        if last_valid.is_some() {
+            last_motion = last_valid;
+        }
         assert!(
             t0.elapsed() < TIMEOUT + HUNG,
             "the motors were never stopped"
@@ -230,12 +234,17 @@ fn sabertooth_model() -> SabertoothModel {
     SabertoothModel::new(128)
 }
 
+/// (Both motors stopped, the last valid packet's time: one command stops both.)
 fn roboclaw_stopped(m: &RoboClawModel) -> (bool, Option<Duration>) {
     (m.state.is_stopped(), m.state.last_valid_packet)
 }
 
+/// (Both motors stopped, the last valid packet's time while neither is: the host watchdog's
+/// stop is two packets, and the first must not pass for a motion command.)
 fn sabertooth_stopped(m: &SabertoothModel) -> (bool, Option<Duration>) {
-    (m.state.is_stopped(), m.state.last_valid_packet)
+    let running = m.state.motor.iter().all(|d| *d != 0);
+    let last = m.state.last_valid_packet.filter(|_| running);
+    (m.state.is_stopped(), last)
 }
 
 #[test]
