@@ -1,13 +1,14 @@
 //! Shared inputs of the wheelleg benches: the frame sizes and seeded synthetic terrain frames.
 //!
 //! Benches live in `benches/`: `stages` measures each terrain-core kernel (and `read`, one
-//! read of the frame at the fastest this CPU can: [`read_sum`], the floor any pipeline pays),
-//! `pipeline` the whole
-//! [`terrain_core::pipeline::Pipeline::process`] (also with a label image, and forced onto
-//! the scalar path; `pipeline_cold` with the caches evicted before every call by
-//! [`evict_caches`], beside `read_cold`, one read of the frame after the same eviction). Ids
-//! are `{stage}/{w}x{h}` with
-//! `Throughput::Elements(w * h)`. Run them quickly with
+//! read of the frame at the fastest this CPU can: [`read_sum`], the floor any pipeline pays;
+//! `detector` and `detector_cold`, the immobility detector's update alone), `pipeline` the
+//! whole [`terrain_core::pipeline::Pipeline::process`] (also with a label image, and forced
+//! onto the scalar path; `pipeline_cold` with the caches evicted before every call by
+//! [`evict_caches`], beside `read_cold`, one read of the frame after the same eviction;
+//! `pipeline_dirty` and `read_dirty` after 64 MiB written, as a call between other work meets
+//! the frame). Ids are `{stage}/{w}x{h}` with `Throughput::Elements(w * h)` (the detector's:
+//! one call). Run them quickly with
 //! `cargo bench -p wheelleg-benches -- --warm-up-time 0.2 --measurement-time 0.5`.
 #![deny(missing_docs)]
 
