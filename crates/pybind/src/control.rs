@@ -714,47 +714,45 @@ mod tests {
         assert!(!give_up.is_leg_action());
     }
 
+    /// A controller with the binding's defaults but for the deployments allowed, the
+    /// confirmation time and the re-stall rule's window and confirmation (the constructor
+    /// takes every parameter positionally).
+    fn controller(
+        py: Python<'_>,
+        g: &Py<PyGait>,
+        max_deployments: u32,
+        confirm_stuck_s: f64,
+        (restall_window_s, restall_confirm_s): (f64, f64),
+    ) -> PyResult<PyReconfigController> {
+        PyReconfigController::py_new(
+            py,
+            g.borrow(py),
+            max_deployments,
+            0.5,
+            2.0,
+            2.0,
+            1,
+            0.5,
+            confirm_stuck_s,
+            0,
+            restall_window_s,
+            restall_confirm_s,
+        )
+    }
+
     #[test]
     fn controller_stops_the_wheels_on_stuck_and_logs_it() {
         with_py(|py| {
             let g = Py::new(py, PyGait::builtin(py, "six-leg").unwrap()).unwrap();
             // with the default confirmation (4 s), one Stuck verdict does not stop the wheels
-            let mut held = PyReconfigController::py_new(
-                py,
-                g.borrow(py),
-                8,
-                0.5,
-                2.0,
-                2.0,
-                1,
-                0.5,
-                4.0,
-                0,
-                8.0,
-                2.0,
-            )
-            .unwrap();
+            let mut held = controller(py, &g, 8, 4.0, (8.0, 2.0)).unwrap();
             held.start(py, 0.0).unwrap();
             let blip = Py::new(py, PyVerdict::py_new(py, "stuck", 3.0).unwrap()).unwrap();
             let actions = held.on_verdict(py, blip.borrow(py)).unwrap();
             assert!(actions.iter().all(|a| a.kind() != "stop_wheels"));
             assert_eq!(held.mode(), "driving");
             // without it (0 s: the thesis), the first Stuck verdict does
-            let mut c = PyReconfigController::py_new(
-                py,
-                g.borrow(py),
-                8,
-                0.5,
-                2.0,
-                2.0,
-                1,
-                0.5,
-                0.0,
-                0,
-                0.0,
-                0.0,
-            )
-            .unwrap();
+            let mut c = controller(py, &g, 8, 0.0, (0.0, 0.0)).unwrap();
             assert_eq!(c.mode(), "idle");
             let started = c.start(py, 0.0).unwrap();
             assert!(started.iter().any(|a| a.kind() == "drive"));
@@ -764,20 +762,7 @@ mod tests {
             assert_eq!(c.mode(), "stopping_wheels");
             let log = c.transitions(py).unwrap();
             assert_eq!(log.len(), 2);
-            let bad = PyReconfigController::py_new(
-                py,
-                g.borrow(py),
-                0,
-                0.5,
-                2.0,
-                2.0,
-                1,
-                0.5,
-                4.0,
-                0,
-                8.0,
-                2.0,
-            );
+            let bad = controller(py, &g, 0, 4.0, (8.0, 2.0));
             assert_eq!(class_name(py, &bad.err().unwrap()), "ConfigError");
         });
     }

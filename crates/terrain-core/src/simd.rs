@@ -1475,8 +1475,9 @@ mod tests {
     use crate::frame::GrayView;
     use crate::ground::IntensitySet;
 
-    /// A xorshift byte stream biased to the extremes (0, 127, 128, 255) and the set bounds.
-    fn bytes(n: usize, seed: u64, special: &[u8]) -> Vec<u8> {
+    /// A xorshift byte stream biased to the extremes (0, 127, 128, 255) and the set bounds: a
+    /// quarter of it from `special` (also the NEON kernels' tests' input).
+    pub(super) fn bytes(n: usize, seed: u64, special: &[u8]) -> Vec<u8> {
         let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
         (0..n)
             .map(|_| {

@@ -387,25 +387,10 @@ mod tests {
     //! The NEON kernels against the scalar ones, called directly (the level's tests in
     //! `simd::tests` and `tests/` go through `Kernels` and the pipeline), on lengths around
     //! the 16- and 64-pixel blocks, the byte-counter flushes and the blocks of squares.
+    use super::super::tests::bytes;
     use super::super::{Dispatch, scalar, words_for};
     use crate::frame::GrayView;
     use crate::ground::IntensitySet;
-
-    /// A xorshift byte stream, a quarter of it from `special`.
-    fn bytes(n: usize, seed: u64, special: &[u8]) -> Vec<u8> {
-        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        (0..n)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                match s % 4 {
-                    0 => special[(s >> 8) as usize % special.len()],
-                    _ => (s >> 24) as u8,
-                }
-            })
-            .collect()
-    }
 
     fn lengths() -> Vec<usize> {
         let mut v: Vec<usize> = (0..=200).collect();
