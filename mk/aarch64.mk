@@ -1,8 +1,8 @@
 # aarch64 (NEON) targets of wheelleg, included from the Makefile (`include mk/aarch64.mk`).
 #
 #   make aarch64-install   the Debian packages below, when any is missing (root, apt-get)
-#   make aarch64-test      terrain-core's lib and integration tests built for aarch64 and run
-#                          under qemu-user: every dispatch level there (Scalar and Neon)
+#   make aarch64-test      terrain-core's lib, integration and doc tests built for aarch64 and
+#                          run under qemu-user: every dispatch level there (Scalar and Neon)
 #   make aarch64-clippy    clippy -D warnings on terrain-core for aarch64 (all targets)
 #
 # The cross toolchain is Debian's: `rustc-web` (bookworm-security: 1.89 or newer is needed) with
@@ -15,12 +15,16 @@
 # `-L /usr/aarch64-linux-gnu` the cross package's loader would load the other build of libc.so.6
 # (found through /etc/ld.so.cache) and the mismatch hangs the first thread spawn.
 #
+# The doc tests go through the same runner (cargo runs a cross target's doc tests since 1.89);
+# they need Debian's rustdoc (AARCH64_RUSTDOC), the one that knows the arm64 standard library.
+#
 # Tests run in release mode (a debug build under qemu is many times slower); proptest's case
 # count is AARCH64_PROPTEST_CASES (proptest's default, 256, unless set).
 
 CARGO ?= cargo
 AARCH64_TRIPLE := aarch64-unknown-linux-gnu
 AARCH64_RUSTC ?= /usr/bin/rustc
+AARCH64_RUSTDOC ?= /usr/bin/rustdoc
 AARCH64_CLIPPY ?= /usr/bin/cargo-clippy
 AARCH64_TARGET_DIR ?= target/aarch64
 AARCH64_PROPTEST_CASES ?= 256
@@ -30,7 +34,7 @@ AARCH64_PACKAGES := rustc-web libstd-rust-web-dev:arm64 rust-web-clippy gcc-aarc
 AARCH64_TESTS := $(basename $(notdir $(wildcard crates/terrain-core/tests/*.rs)))
 # apt-get and dpkg need root: sudo when not root.
 AARCH64_SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
-AARCH64_ENV := RUSTC=$(AARCH64_RUSTC) CARGO_TARGET_DIR=$(AARCH64_TARGET_DIR) \
+AARCH64_ENV := RUSTC=$(AARCH64_RUSTC) RUSTDOC=$(AARCH64_RUSTDOC) CARGO_TARGET_DIR=$(AARCH64_TARGET_DIR) \
 	CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc \
 	CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER=qemu-aarch64
 
@@ -59,6 +63,7 @@ aarch64-install:
 aarch64-test: aarch64-install
 	$(AARCH64_ENV) PROPTEST_CASES=$(AARCH64_PROPTEST_CASES) $(CARGO) test -p terrain-core \
 		--target $(AARCH64_TRIPLE) --release --lib $(addprefix --test ,$(AARCH64_TESTS))
+	$(AARCH64_ENV) $(CARGO) test -p terrain-core --target $(AARCH64_TRIPLE) --release --doc
 
 aarch64-clippy: aarch64-install
 	$(AARCH64_ENV) $(AARCH64_CLIPPY) clippy -p terrain-core --target $(AARCH64_TRIPLE) \
