@@ -1,4 +1,5 @@
-"""The reconfiguration controller from Python: the re-stall rule and escalation parameters."""
+"""The reconfiguration controller from Python: the re-stall rule, escalation and the
+confirmation of regained mobility."""
 
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ def test_the_defaults_are_rover_hals() -> None:
     assert p["escalation_cycles"] == 0
     assert p["restall_window_s"] == 8.0
     assert p["restall_confirm_s"] == 2.0
+    assert p["mobility_confirm_s"] == 2.0
 
 
 def test_a_restall_confirms_sooner_than_the_first_stall() -> None:
@@ -83,6 +85,9 @@ def test_escalation_adds_cycles_after_failed_deployments() -> None:
         ({"restall_window_s": float("nan")}, "restall_window_s"),
         ({"restall_confirm_s": float("inf")}, "restall_confirm_s"),
         ({"restall_confirm_s": -0.1}, "restall_confirm_s"),
+        ({"mobility_confirm_s": -0.5}, "mobility_confirm_s"),
+        ({"mobility_confirm_s": float("nan")}, "mobility_confirm_s"),
+        ({"mobility_confirm_s": float("inf")}, "mobility_confirm_s"),
         ({"leg_cycles_per_deployment": 3, "escalation_cycles": 2**32 - 1}, "escalation_cycles"),
     ],
 )
@@ -95,3 +100,41 @@ def test_bad_values_name_the_field(kwargs: dict[str, float], field: str) -> None
 def test_negative_escalation_is_refused() -> None:
     with pytest.raises(OverflowError):
         wheelleg.ReconfigController(wheelleg.Gait.builtin("six-leg"), escalation_cycles=-1)
+
+
+def verdicts(ctl: wheelleg.ReconfigController, kinds: list[str], start: float) -> float | None:
+    """`kinds` at 10 fps from `start`: the frame time of the one that stops the wheels."""
+    for i, kind in enumerate(kinds):
+        t = start + 0.1 * i
+        if "stop_wheels" in [a.kind for a in ctl.on_verdict(wheelleg.Verdict(kind, t))]:
+            return t
+    return None
+
+
+def test_one_moving_frame_in_a_restall_is_not_regained_mobility() -> None:
+    # Stuck again 5 s after the retraction, with one Moving frame 0.5 s into the run.
+    kinds = ["stuck"] * 5 + ["moving"] + ["stuck"] * 94
+    gait = wheelleg.Gait.builtin("four-leg")
+    ctl = wheelleg.ReconfigController(gait)
+    back = first_deployment(ctl)
+    assert verdicts(ctl, kinds, back + 5.0) == pytest.approx(back + 7.0)
+    assert ctl.failed_deployments == 2
+    assert not any("mobility regained" in tr["cause"] for tr in ctl.transitions)
+    # With 0 the one frame counted: the count was reset and the re-stall took 4 s.
+    ctl = wheelleg.ReconfigController(gait, mobility_confirm_s=0.0)
+    back = first_deployment(ctl)
+    assert verdicts(ctl, kinds, back + 5.0) == pytest.approx(back + 9.0)
+    assert ctl.failed_deployments == 1
+    assert any("mobility regained" in tr["cause"] for tr in ctl.transitions)
+
+
+def test_held_moving_verdicts_reset_the_count() -> None:
+    ctl = wheelleg.ReconfigController(wheelleg.Gait.builtin("four-leg"), mobility_confirm_s=1.5)
+    back = first_deployment(ctl)
+    assert ctl.params["mobility_confirm_s"] == 1.5
+    # Moving for 1.4 s, one Unknown frame, Moving again: the run starts over.
+    verdicts(ctl, ["moving"] * 15 + ["unknown"] + ["moving"] * 15, back + 5.0)
+    assert ctl.failed_deployments == 1
+    verdicts(ctl, ["moving"], back + 8.2)
+    assert ctl.failed_deployments == 0
+    assert "mobility regained after 1 deployment" in ctl.transitions[-1]["cause"]

@@ -297,7 +297,8 @@ impl PyRoverConfig {
 
     /// `[controller]` (with `drive_speed` from `[drive]`): `drive_speed`, `stop_settle_s`,
     /// `settle_s`, `max_deployments`, `leg_cycles_per_deployment`, `drive_refresh_s`,
-    /// `confirm_stuck_s`, `escalation_cycles`, `restall_window_s`, `restall_confirm_s`.
+    /// `confirm_stuck_s`, `escalation_cycles`, `restall_window_s`, `restall_confirm_s`,
+    /// `mobility_confirm_s`.
     #[getter]
     fn controller<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         params_dict(py, &self.inner.controller)
@@ -370,6 +371,7 @@ fn params_dict<'py>(py: Python<'py>, p: &ReconfigParams) -> PyResult<Bound<'py, 
     d.set_item("escalation_cycles", p.escalation_cycles)?;
     d.set_item("restall_window_s", p.restall_window_s)?;
     d.set_item("restall_confirm_s", p.restall_confirm_s)?;
+    d.set_item("mobility_confirm_s", p.mobility_confirm_s)?;
     Ok(d)
 }
 
@@ -479,11 +481,13 @@ pub struct PyReconfigController {
     inner: ReconfigController,
 }
 
-// The Python defaults of `confirm_stuck_s`, `restall_window_s` and `restall_confirm_s` are
-// written as literals (so that they show in the signature); they must stay rover-hal's.
+// The Python defaults of `confirm_stuck_s`, `restall_window_s`, `restall_confirm_s` and
+// `mobility_confirm_s` are written as literals (so that they show in the signature); they must
+// stay rover-hal's.
 const _: () = assert!(rover_hal::reconfig::DEFAULT_CONFIRM_STUCK_S == 4.0);
 const _: () = assert!(rover_hal::reconfig::DEFAULT_RESTALL_WINDOW_S == 8.0);
 const _: () = assert!(rover_hal::reconfig::DEFAULT_RESTALL_CONFIRM_S == 2.0);
+const _: () = assert!(rover_hal::reconfig::DEFAULT_MOBILITY_CONFIRM_S == 2.0);
 
 #[pymethods]
 impl PyReconfigController {
@@ -492,14 +496,17 @@ impl PyReconfigController {
     /// verdicts have held for `confirm_stuck_s` = 4 s; 0 deploys on the first, as the thesis).
     /// A re-stall (Stuck again within `restall_window_s` = 8 s of a retraction, no Moving
     /// verdict since) confirms after `restall_confirm_s` = 2 s; `restall_window_s = 0` turns
-    /// that off. `escalation_cycles` (default 0) lets a deployment after failed ones play up
-    /// to that many more leg cycles, one more per failure.
+    /// that off. After a deployment, mobility counts as regained (the failure count reset, the
+    /// re-stall rule off) only once Moving verdicts have held for `mobility_confirm_s` = 2 s
+    /// with no Stuck or Unknown verdict between them; 0 lets the first Moving verdict count.
+    /// `escalation_cycles` (default 0) lets a deployment after failed ones play up to that
+    /// many more leg cycles, one more per failure.
     #[new]
     #[pyo3(signature = (
         gait, max_deployments = 8, drive_speed = 0.5, *, stop_settle_s = 2.0, settle_s = 2.0,
         leg_cycles_per_deployment = 1, drive_refresh_s = 0.5,
         confirm_stuck_s = 4.0, escalation_cycles = 0, restall_window_s = 8.0,
-        restall_confirm_s = 2.0
+        restall_confirm_s = 2.0, mobility_confirm_s = 2.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -515,6 +522,7 @@ impl PyReconfigController {
         escalation_cycles: u32,
         restall_window_s: f64,
         restall_confirm_s: f64,
+        mobility_confirm_s: f64,
     ) -> PyResult<Self> {
         let params = ReconfigParams {
             drive_speed,
@@ -527,6 +535,7 @@ impl PyReconfigController {
             escalation_cycles,
             restall_window_s,
             restall_confirm_s,
+            mobility_confirm_s,
         };
         let inner =
             ReconfigController::new(params, gait.inner.leg_cycle()).map_err(|e| hal_err(py, e))?;
@@ -737,6 +746,7 @@ mod tests {
             0,
             restall_window_s,
             restall_confirm_s,
+            rover_hal::reconfig::DEFAULT_MOBILITY_CONFIRM_S,
         )
     }
 

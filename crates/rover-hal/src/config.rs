@@ -376,6 +376,8 @@ struct RawController {
     restall_window_s: Option<f64>,
     #[serde(default)]
     restall_confirm_s: Option<f64>,
+    #[serde(default)]
+    mobility_confirm_s: Option<f64>,
 }
 
 fn field_err(field: &str, msg: impl fmt::Display) -> Error {
@@ -749,6 +751,10 @@ impl RawController {
             restall_confirm_s: check_seconds(
                 "controller.restall_confirm_s",
                 self.restall_confirm_s.unwrap_or(d.restall_confirm_s),
+            )?,
+            mobility_confirm_s: check_seconds(
+                "controller.mobility_confirm_s",
+                self.mobility_confirm_s.unwrap_or(d.mobility_confirm_s),
             )?,
         };
         params.validate()?;

@@ -31,23 +31,33 @@
 //!   below), then asks for a detector reset and drives again. Verdicts for frames older than
 //!   the end of the cycle plus [`ReconfigParams::settle_s`] are ignored.
 //! - **Re-stalls** (not in the thesis): a run of Stuck verdicts that begins within
-//!   [`ReconfigParams::restall_window_s`] of the legs retracting, with no Moving verdict since,
-//!   means the last deployment did not get the rover out (the terrain is known to be bad): it
-//!   confirms (deploys, or gives up) after [`ReconfigParams::restall_confirm_s`] (default
-//!   [`DEFAULT_RESTALL_CONFIRM_S`], 2 s) instead of the whole confirmation time. On the twin
-//!   that takes 2 s off each further deployment in a dune or at an obstacle (the detector's
-//!   `tau`, 5 s after its reset, is the rest of a re-stall's cost); a rover that is free after
-//!   the retraction says Moving first and keeps the whole confirmation time. Window `0` turns
-//!   it off.
+//!   [`ReconfigParams::restall_window_s`] of the legs retracting, with no regained mobility
+//!   (below) since, means the last deployment did not get the rover out (the terrain is known
+//!   to be bad): it confirms (deploys, or gives up) after [`ReconfigParams::restall_confirm_s`]
+//!   (default [`DEFAULT_RESTALL_CONFIRM_S`], 2 s) instead of the whole confirmation time. On
+//!   the twin that takes 2 s off each further deployment in a dune or at an obstacle (the
+//!   detector's `tau`, 5 s after its reset, is the rest of a re-stall's cost); a rover that is
+//!   free after the retraction says Moving first, regains mobility and keeps the whole
+//!   confirmation time for its next stall. Window `0` turns it off.
+//! - **Regained mobility** (not in the thesis): after a deployment, mobility counts as regained
+//!   once Moving verdicts have held without a break for [`ReconfigParams::mobility_confirm_s`]
+//!   seconds (from the first Moving verdict's frame to the current one; default
+//!   [`DEFAULT_MOBILITY_CONFIRM_S`]). Any Stuck or Unknown verdict breaks the run and the
+//!   count starts again: a Stuck verdict is evidence against motion, and an Unknown one
+//!   (no reference yet, no features in view) is no evidence for it, so a run of Moving
+//!   verdicts with Unknown ones between them does not add up. A single Moving frame among
+//!   Stuck ones (noise while the rover rocks in a dune) therefore neither turns the re-stall
+//!   rule off nor resets the count of failed deployments, so a rover trapped for good still
+//!   gives up. `0` lets the first Moving verdict count, as before this rule.
 //! - **Escalation** (off by default): with [`ReconfigParams::escalation_cycles`] `n > 0`, the
 //!   `k`-th deployment without regained mobility plays `min(k - 1, n)` leg cycles more than
 //!   [`ReconfigParams::leg_cycles_per_deployment`]. On the twin it saves a re-stall where the
 //!   terrain needs more pushes (the 12 cm dune: 9 s) but plays a cycle the wheels did not need
 //!   where one more push was enough (the obstacle: 32-40 s of leg time), so it stays off.
-//! - A [`VerdictKind::Moving`] verdict resets the count of deployments without regained
-//!   mobility; when a Stuck verdict comes with [`ReconfigParams::max_deployments`] such
-//!   deployments behind, the controller stops the wheels and gives up (progress discontinued,
-//!   as the thesis's trial tables put it).
+//! - Regained mobility resets the count of deployments without regained mobility; when a
+//!   confirmed Stuck run comes with [`ReconfigParams::max_deployments`] such deployments
+//!   behind, the controller stops the wheels and gives up (progress discontinued, as the
+//!   thesis's trial tables put it).
 //! - Every mode change is logged as a [`Transition`] with its [`Cause`].
 //!
 //! ```
@@ -107,6 +117,20 @@ pub const DEFAULT_RESTALL_WINDOW_S: f64 = 8.0;
 /// 4, 2 s has more than twice that margin and saves 2 s of each re-stall's 4 s.
 pub const DEFAULT_RESTALL_CONFIRM_S: f64 = 2.0;
 
+/// Seconds Moving verdicts must hold, unbroken, before mobility counts as regained after a
+/// deployment: the default of [`ReconfigParams::mobility_confirm_s`]. Not in the thesis (`0`
+/// lets the first Moving verdict count, the behaviour before this rule).
+///
+/// Chosen on the twin (rover-sim's README has the figures and the command): in the 72-trial
+/// matrix every mobility "regained" on the first Moving verdict (28, in 18 trials) came while
+/// the rover was still stuck, 0-0.3 cm from where its legs had retracted. At 50 % and 100 %
+/// light those runs of Moving verdicts lasted at most 0.9 s (sand, 50 %), but for one of 4.9 s
+/// in the sand at 100 % (the rover 0.4 cm on, which no value under `tau` tells apart); 1 s and
+/// 2 s remove all the others and give the same matrix, 2 s with more than twice the margin. A
+/// rover that is truly free confirms it soon: over the 192 plain drives its first 2 s run of
+/// Moving verdicts ended 7.0 s after the start (median; at most 10.1 s), `tau` plus 2 s.
+pub const DEFAULT_MOBILITY_CONFIRM_S: f64 = 2.0;
+
 /// The longest stretch without a Stuck verdict that does not break a run being confirmed, as
 /// a fraction of the confirmation time (0.4 s of the default 4 s: up to 3 frames at 10 fps).
 /// Sensor noise makes a stuck rover's verdicts flicker to Moving now and then (on the twin at
@@ -146,14 +170,14 @@ pub struct ReconfigParams {
     /// [`DEFAULT_CONFIRM_STUCK_S`] (4 s, chosen on the twin); 0 deploys on the first Stuck
     /// verdict, as the thesis does. Finite and `>= 0`.
     pub confirm_stuck_s: f64,
-    /// Escalation: a deployment that follows failed ones (no Moving verdict since, see
+    /// Escalation: a deployment that follows failed ones (no regained mobility since, see
     /// [`ReconfigController::failed_deployments`]) plays one leg cycle more for each of them, up
     /// to this many more than [`ReconfigParams::leg_cycles_per_deployment`]. Default 0 (no
     /// escalation: on the twin it costs more leg time than it saves, see the
     /// [module docs](self)). The sum with `leg_cycles_per_deployment` must fit a `u32`.
     pub escalation_cycles: u32,
     /// Seconds after the legs retracted within which a new run of Stuck verdicts is a re-stall
-    /// (if no Moving verdict came in between: the terrain is known to be bad) and confirms
+    /// (if mobility was not regained in between: the terrain is known to be bad) and confirms
     /// after [`ReconfigParams::restall_confirm_s`] instead of
     /// [`ReconfigParams::confirm_stuck_s`]; measured from the retraction to the run's first
     /// Stuck verdict's frame. Default [`DEFAULT_RESTALL_WINDOW_S`] (8 s); 0 turns the rule off
@@ -163,6 +187,13 @@ pub struct ReconfigParams {
     /// shorter of it and the confirmation time applies. Default [`DEFAULT_RESTALL_CONFIRM_S`]
     /// (2 s); 0 deploys on the re-stall's first Stuck verdict. Finite and `>= 0`.
     pub restall_confirm_s: f64,
+    /// Seconds Moving verdicts must hold without a Stuck or Unknown verdict between them (from
+    /// the first Moving verdict's frame to the current one) before mobility counts as regained
+    /// after a deployment: only then is the count of failed deployments reset (see
+    /// [`ReconfigController::failed_deployments`]) and the re-stall rule off until the next
+    /// retraction. Default [`DEFAULT_MOBILITY_CONFIRM_S`]; 0 lets the first Moving verdict
+    /// count (the behaviour before this parameter, and the thesis's). Finite and `>= 0`.
+    pub mobility_confirm_s: f64,
 }
 
 impl Default for ReconfigParams {
@@ -178,19 +209,21 @@ impl Default for ReconfigParams {
             escalation_cycles: 0,
             restall_window_s: DEFAULT_RESTALL_WINDOW_S,
             restall_confirm_s: DEFAULT_RESTALL_CONFIRM_S,
+            mobility_confirm_s: DEFAULT_MOBILITY_CONFIRM_S,
         }
     }
 }
 
 impl ReconfigParams {
     /// The thesis's controller: the defaults with no confirmation time (the first Stuck verdict
-    /// deploys), no re-stall rule and no escalation (one leg cycle per deployment).
+    /// deploys), no re-stall rule, no escalation (one leg cycle per deployment) and no
+    /// confirmation of regained mobility (the first Moving verdict resets the count).
     ///
     /// ```
     /// use rover_hal::reconfig::ReconfigParams;
     /// let p = ReconfigParams::thesis();
     /// assert_eq!((p.confirm_stuck_s, p.restall_window_s, p.escalation_cycles), (0.0, 0.0, 0));
-    /// assert_eq!(p.leg_cycles_per_deployment, 1);
+    /// assert_eq!((p.leg_cycles_per_deployment, p.mobility_confirm_s), (1, 0.0));
     /// ```
     pub fn thesis() -> Self {
         ReconfigParams {
@@ -198,6 +231,7 @@ impl ReconfigParams {
             escalation_cycles: 0,
             restall_window_s: 0.0,
             restall_confirm_s: 0.0,
+            mobility_confirm_s: 0.0,
             ..ReconfigParams::default()
         }
     }
@@ -217,6 +251,7 @@ impl ReconfigParams {
             ("confirm_stuck_s", self.confirm_stuck_s),
             ("restall_window_s", self.restall_window_s),
             ("restall_confirm_s", self.restall_confirm_s),
+            ("mobility_confirm_s", self.mobility_confirm_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::Config(format!(
@@ -416,9 +451,10 @@ pub enum Cause {
     },
     /// The last leg cycle is done: back on the wheels.
     LegsRetracted,
-    /// A Moving verdict after one or more deployments: the count is reset.
+    /// Moving verdicts after one or more deployments, held for
+    /// [`ReconfigParams::mobility_confirm_s`]: the count is reset.
     MobilityRegained {
-        /// Timestamp of the verdict's frame.
+        /// Timestamp of the frame of the verdict that confirmed it.
         verdict_time: f64,
         /// Deployments it took.
         after: u32,
@@ -513,7 +549,7 @@ pub struct ReconfigController {
     leg_cycle: u32,
     /// Leg cycles the current deployment plays.
     cycles: u32,
-    /// When the legs last retracted, while no Moving verdict has come since.
+    /// When the legs last retracted, while mobility has not been regained since.
     retracted_at: Option<f64>,
     /// Consecutive deployments without regained mobility.
     failed: u32,
@@ -527,6 +563,8 @@ pub struct ReconfigController {
     stuck_since: Option<f64>,
     /// Frame time of the latest Stuck verdict of that run.
     last_stuck: f64,
+    /// Frame time of the first Moving verdict of the current unbroken run, while driving.
+    moving_since: Option<f64>,
     log: Vec<Transition>,
 }
 
@@ -557,6 +595,7 @@ impl ReconfigController {
             confirm_stuck_s: params.confirm_stuck_s,
             stuck_since: None,
             last_stuck: f64::NEG_INFINITY,
+            moving_since: None,
             log: Vec::new(),
         })
     }
@@ -595,6 +634,13 @@ impl ReconfigController {
         self.stuck_since
     }
 
+    /// Frame time of the first Moving verdict of the current unbroken run of Moving verdicts
+    /// (judged while driving), if one is under way: mobility counts as regained once it has
+    /// held for [`ReconfigParams::mobility_confirm_s`].
+    pub fn moving_since(&self) -> Option<f64> {
+        self.moving_since
+    }
+
     /// The parameters.
     pub fn params(&self) -> &ReconfigParams {
         &self.params
@@ -610,7 +656,8 @@ impl ReconfigController {
         self.mode
     }
 
-    /// Consecutive deployments without regained mobility.
+    /// Consecutive deployments without regained mobility (Moving verdicts held for
+    /// [`ReconfigParams::mobility_confirm_s`]).
     pub fn failed_deployments(&self) -> u32 {
         self.failed
     }
@@ -722,6 +769,13 @@ impl ReconfigController {
 
     fn judge(&mut self, verdict: &Verdict, now: f64, out: &mut Vec<Action>) {
         let verdict_time = verdict.timestamp;
+        // Moving verdicts count towards regained mobility only in an unbroken run: Stuck and
+        // Unknown break it.
+        if verdict.kind == VerdictKind::Moving {
+            self.moving_since.get_or_insert(verdict_time);
+        } else {
+            self.moving_since = None;
+        }
         if verdict.kind == VerdictKind::Stuck {
             let since = *self.stuck_since.get_or_insert(verdict_time);
             self.last_stuck = verdict_time;
@@ -736,7 +790,8 @@ impl ReconfigController {
         match verdict.kind {
             VerdictKind::Unknown => {}
             VerdictKind::Moving => {
-                if self.failed > 0 {
+                let held = self.moving_since.map_or(0.0, |since| verdict_time - since);
+                if self.failed > 0 && held >= self.params.mobility_confirm_s {
                     let after = self.failed;
                     self.failed = 0;
                     self.retracted_at = None;
@@ -874,8 +929,8 @@ impl ReconfigController {
     }
 
     /// The confirmation time of a run of Stuck verdicts that began at frame time `since`: the
-    /// re-stall's if the run began within the window after a retraction with no Moving verdict
-    /// since, else the ordinary one.
+    /// re-stall's if the run began within the window after a retraction with no regained
+    /// mobility since, else the ordinary one.
     fn confirmation_for(&self, since: f64) -> f64 {
         let p = &self.params;
         match self.retracted_at {
@@ -893,6 +948,7 @@ impl ReconfigController {
     fn back_to_wheels(&mut self, now: f64, cause: Cause, out: &mut Vec<Action>) {
         self.retracted_at = (cause == Cause::LegsRetracted).then_some(now);
         self.stuck_since = None;
+        self.moving_since = None;
         self.transition(now, Mode::Driving, cause);
         self.judge_after = now + self.params.settle_s;
         self.last_drive = now;

@@ -21,6 +21,7 @@ fn params() -> ReconfigParams {
         escalation_cycles: 0,
         restall_window_s: 0.0,
         restall_confirm_s: 0.0,
+        mobility_confirm_s: 0.0,
     }
 }
 
@@ -537,7 +538,7 @@ fn non_finite_times_and_bad_params_are_typed_errors() {
         ));
     }
     assert_eq!(c.mode(), Mode::Idle);
-    let bad: [(ReconfigParams, &str); 13] = [
+    let bad: [(ReconfigParams, &str); 16] = [
         (
             ReconfigParams {
                 drive_speed: 0.0,
@@ -629,6 +630,27 @@ fn non_finite_times_and_bad_params_are_typed_errors() {
                 ..params()
             },
             "restall_confirm_s",
+        ),
+        (
+            ReconfigParams {
+                mobility_confirm_s: -0.1,
+                ..params()
+            },
+            "mobility_confirm_s",
+        ),
+        (
+            ReconfigParams {
+                mobility_confirm_s: f64::NAN,
+                ..params()
+            },
+            "mobility_confirm_s",
+        ),
+        (
+            ReconfigParams {
+                mobility_confirm_s: f64::INFINITY,
+                ..params()
+            },
+            "mobility_confirm_s",
         ),
     ];
     for (p, field) in bad {
@@ -1146,6 +1168,16 @@ fn the_rover_configuration_sets_and_checks_the_new_keys() {
         .unwrap()
         .controller;
     assert_eq!(c.restall_window_s, 0.0);
+    let c = with("mobility_confirm_s = 2.0", "mobility_confirm_s = 0.0")
+        .unwrap()
+        .controller;
+    assert_eq!(c.mobility_confirm_s, 0.0);
+    // Left out, it is the default.
+    let c = with("mobility_confirm_s = 2.0", "").unwrap().controller;
+    assert_eq!(
+        c.mobility_confirm_s,
+        rover_hal::reconfig::DEFAULT_MOBILITY_CONFIRM_S
+    );
     for (from, to, field) in [
         (
             "restall_window_s = 8.0",
@@ -1161,6 +1193,16 @@ fn the_rover_configuration_sets_and_checks_the_new_keys() {
             "escalation_cycles = 0",
             "escalation_cycles = 4294967295",
             "escalation_cycles",
+        ),
+        (
+            "mobility_confirm_s = 2.0",
+            "mobility_confirm_s = -2.0",
+            "controller.mobility_confirm_s",
+        ),
+        (
+            "mobility_confirm_s = 2.0",
+            "mobility_confirm_s = inf",
+            "controller.mobility_confirm_s",
         ),
     ] {
         let e = with(from, to).unwrap_err();
@@ -1182,6 +1224,12 @@ fn the_defaults_and_the_thesis_preset() {
         rover_hal::reconfig::DEFAULT_RESTALL_CONFIRM_S
     );
     assert_eq!((d.restall_window_s, d.restall_confirm_s), (8.0, 2.0));
+    assert_eq!(
+        d.mobility_confirm_s,
+        rover_hal::reconfig::DEFAULT_MOBILITY_CONFIRM_S
+    );
+    assert_eq!(d.mobility_confirm_s, 2.0);
+    assert_eq!(ReconfigParams::thesis().mobility_confirm_s, 0.0);
     // The thesis: the first Stuck verdict deploys, every time, for one cycle.
     let mut c = ReconfigController::new(ReconfigParams::thesis(), small_cycle()).unwrap();
     assert_eq!(c.confirm_stuck_s(), 0.0);
@@ -1192,4 +1240,236 @@ fn the_defaults_and_the_thesis_preset() {
         assert_eq!((c.failed_deployments(), cycles), (n, 1));
         t = back + 2.0;
     }
+}
+
+// ---- Regained mobility must be confirmed ---------------------------------------------------
+
+/// Like [`after_one_deployment`] (4 s confirmation, retraction at 23 s), with the re-stall rule
+/// of the defaults (8 s window, 2 s) and `mobility` as the confirmation of regained mobility.
+fn deployed_once(mobility: f64) -> (ReconfigController, f64) {
+    let mut c = ReconfigController::new(
+        ReconfigParams {
+            max_deployments: 8,
+            restall_window_s: 8.0,
+            restall_confirm_s: 2.0,
+            mobility_confirm_s: mobility,
+            ..params()
+        },
+        small_cycle(),
+    )
+    .unwrap()
+    .with_confirm_stuck_s(4.0)
+    .unwrap();
+    c.start(0.0).unwrap();
+    let stopped = stuck_until_stop(&mut c, 10.0);
+    assert!(close(stopped, 14.0), "{stopped:?}");
+    let (back, _) = play_out(&mut c, 14.0);
+    assert_eq!((back, c.failed_deployments()), (23.0, 1));
+    (c, back)
+}
+
+/// Verdicts every 0.1 s from `from` (10 fps): `kind_at(i)` for the `i`-th; returns the frame
+/// time of the one that stopped the wheels, if any did within `n` frames.
+fn feed(
+    c: &mut ReconfigController,
+    from: f64,
+    n: i32,
+    kind_at: impl Fn(i32) -> VerdictKind,
+) -> Option<f64> {
+    (0..n)
+        .map(|i| (i, from + f64::from(i) * 0.1))
+        .find_map(|(i, t)| {
+            let a = verdict(c, kind_at(i), t);
+            assert!(a.iter().all(|a| !a.is_leg_action()));
+            a.contains(&Action::StopWheels).then_some(t)
+        })
+}
+
+fn regained(c: &ReconfigController) -> usize {
+    c.transitions()
+        .iter()
+        .filter(|t| matches!(t.cause, Cause::MobilityRegained { .. }))
+        .count()
+}
+
+#[test]
+fn one_moving_frame_in_a_restall_keeps_the_restall_rule_and_the_count() {
+    // After the retraction, Unknown until the detector has a reference again (5 s), then Stuck
+    // with one Moving frame 0.5 s into the run (noise while the rover rocks in the dune).
+    let flicker = |i| {
+        if i == 5 {
+            VerdictKind::Moving
+        } else {
+            VerdictKind::Stuck
+        }
+    };
+    let (mut c, back) = deployed_once(1.0);
+    assert_eq!(feed(&mut c, back + 1.0, 40, |_| VerdictKind::Unknown), None);
+    let stopped = feed(&mut c, back + 5.0, 100, flicker);
+    // A re-stall: 2 s, and the second failed deployment in a row.
+    assert!(close(stopped, back + 7.0), "{stopped:?}");
+    assert_eq!((c.failed_deployments(), regained(&c)), (2, 0));
+    assert!(matches!(
+        c.transitions().last().unwrap().cause,
+        Cause::Stuck { deployment: 2, .. }
+    ));
+    // With 0 (the behaviour before), the one frame counted as regained mobility: the count was
+    // reset and the re-stall took the whole 4 s.
+    let (mut c, back) = deployed_once(0.0);
+    feed(&mut c, back + 1.0, 40, |_| VerdictKind::Unknown);
+    let stopped = feed(&mut c, back + 5.0, 100, flicker);
+    assert!(close(stopped, back + 9.0), "{stopped:?}");
+    assert_eq!((c.failed_deployments(), regained(&c)), (1, 1));
+}
+
+#[test]
+fn one_moving_frame_before_a_restall_does_not_turn_the_rule_off() {
+    // The detector's first judged verdict after the reset is Moving, the rest Stuck.
+    for (mobility, stop_after, failed) in [(1.0, 2.0, 2), (0.0, 4.0, 1)] {
+        let (mut c, back) = deployed_once(mobility);
+        assert!(verdict(&mut c, VerdictKind::Moving, back + 4.9).is_empty());
+        let stopped = stuck_until_stop(&mut c, back + 5.0);
+        assert!(
+            close(stopped, back + 5.0 + stop_after),
+            "{mobility}: {stopped:?}"
+        );
+        assert_eq!(c.failed_deployments(), failed, "{mobility}");
+    }
+}
+
+#[test]
+fn held_moving_verdicts_regain_mobility_after_the_confirmation_time() {
+    let (mut c, back) = deployed_once(1.0);
+    // Moving from 5 s after the retraction, at 10 fps: still a failed deployment until the
+    // run has held 1 s.
+    for i in 0..10 {
+        let t = back + 5.0 + f64::from(i) * 0.1;
+        assert!(verdict(&mut c, VerdictKind::Moving, t).is_empty());
+        assert_eq!(c.failed_deployments(), 1, "at {t}");
+        assert_eq!(c.moving_since(), Some(back + 5.0));
+    }
+    assert!(verdict(&mut c, VerdictKind::Moving, back + 6.0).is_empty());
+    assert_eq!(c.failed_deployments(), 0);
+    let last = *c.transitions().last().unwrap();
+    assert_eq!((last.from, last.to), (Mode::Driving, Mode::Driving));
+    assert_eq!(
+        last.cause,
+        Cause::MobilityRegained {
+            verdict_time: back + 6.0,
+            after: 1
+        }
+    );
+    // More Moving verdicts log nothing more.
+    assert!(verdict(&mut c, VerdictKind::Moving, back + 6.1).is_empty());
+    assert_eq!(regained(&c), 1);
+    // The re-stall rule is off: a stall 7 s after the retraction takes the whole 4 s.
+    let stopped = stuck_until_stop(&mut c, back + 7.0);
+    assert!(close(stopped, back + 11.0), "{stopped:?}");
+    assert_eq!(c.failed_deployments(), 1);
+}
+
+#[test]
+fn stuck_or_unknown_verdicts_break_a_moving_run() {
+    for breaker in [VerdictKind::Stuck, VerdictKind::Unknown] {
+        let (mut c, back) = deployed_once(1.0);
+        // 0.9 s of Moving, one breaker, then Moving again from 6.5 s: nothing before the
+        // second run has held 1 s.
+        let moving = |_| VerdictKind::Moving;
+        assert_eq!(feed(&mut c, back + 5.0, 10, moving), None);
+        assert_eq!(c.moving_since(), Some(back + 5.0));
+        assert!(verdict(&mut c, breaker, back + 6.0).is_empty());
+        assert_eq!(c.moving_since(), None, "{breaker:?}");
+        assert_eq!(feed(&mut c, back + 6.5, 10, moving), None);
+        assert_eq!(c.failed_deployments(), 1, "{breaker:?}");
+        assert_eq!(c.moving_since(), Some(back + 6.5), "{breaker:?}");
+        assert_eq!(regained(&c), 0);
+        assert!(verdict(&mut c, VerdictKind::Moving, back + 7.5).is_empty());
+        assert_eq!(c.failed_deployments(), 0, "{breaker:?}");
+        assert_eq!(
+            c.transitions().last().unwrap().cause,
+            Cause::MobilityRegained {
+                verdict_time: back + 7.5,
+                after: 1
+            }
+        );
+    }
+}
+
+#[test]
+fn a_moving_run_does_not_survive_a_restart() {
+    let (mut c, back) = deployed_once(1.0);
+    assert!(verdict(&mut c, VerdictKind::Moving, back + 5.0).is_empty());
+    assert_eq!(c.moving_since(), Some(back + 5.0));
+    c.halt(back + 5.5).unwrap();
+    assert_eq!(c.moving_since(), Some(back + 5.0), "halted: nothing judged");
+    c.start(back + 5.5).unwrap();
+    assert_eq!((c.moving_since(), c.failed_deployments()), (None, 0));
+}
+
+/// A rover trapped for good that rocks: after each retraction the detector says Unknown for
+/// 5 s (no reference), then Stuck at 10 fps with one Moving frame every second. Returns the
+/// controller's state after at most `until` seconds.
+fn rocking_in_a_trap(mobility: f64, until: f64) -> ReconfigController {
+    let gait = BuiltinGait::FourLeg.load().unwrap();
+    let mut c = ReconfigController::new(
+        ReconfigParams {
+            mobility_confirm_s: mobility,
+            ..ReconfigParams::default()
+        },
+        gait.leg_cycle(),
+    )
+    .unwrap();
+    c.start(0.0).unwrap();
+    let mut reset_at = 0.0;
+    let mut t = 0.0;
+    while t < until && c.mode() != Mode::GaveUp {
+        t = ((t + 0.1) * 10.0).round() / 10.0;
+        let mut actions = c.tick(t).unwrap();
+        if c.mode() == Mode::Driving {
+            let frame = ((t - reset_at) * 10.0).round() as i64;
+            let kind = if t - reset_at < 5.0 {
+                VerdictKind::Unknown
+            } else if frame % 10 == 7 {
+                VerdictKind::Moving
+            } else {
+                VerdictKind::Stuck
+            };
+            actions.extend(verdict(&mut c, kind, t));
+        }
+        if actions.contains(&Action::ResetDetector) {
+            reset_at = t;
+        }
+    }
+    c
+}
+
+#[test]
+fn a_rover_rocking_in_a_trap_gives_up() {
+    let c = rocking_in_a_trap(ReconfigParams::default().mobility_confirm_s, 3000.0);
+    assert_eq!(c.mode(), Mode::GaveUp);
+    assert_eq!(c.total_deployments(), 8);
+    assert_eq!(regained(&c), 0);
+    // Every deployment after the first was a re-stall, confirmed in 2 s.
+    let confirmed: Vec<f64> = c
+        .transitions()
+        .windows(2)
+        .filter_map(|w| match (w[0].cause, w[1].cause) {
+            (Cause::LegsRetracted, Cause::Stuck { .. } | Cause::ProgressDiscontinued { .. }) => {
+                Some(w[1].time - w[0].time)
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(confirmed.len(), 8);
+    assert!(
+        confirmed.iter().all(|s| (s - 7.0).abs() < 1e-6),
+        "{confirmed:?}"
+    );
+    // With the first Moving verdict counting (0, the behaviour before), the flickers reset the
+    // count after every deployment: still deploying after 3000 s, never giving up.
+    let c = rocking_in_a_trap(0.0, 3000.0);
+    assert_ne!(c.mode(), Mode::GaveUp);
+    assert!(regained(&c) > 40, "{}", regained(&c));
+    assert!(c.total_deployments() > 40, "{}", c.total_deployments());
+    assert!(c.failed_deployments() <= 1);
 }

@@ -1,5 +1,6 @@
-//! Property tests of the reconfiguration controller: arbitrary inputs never panic, and the legs
-//! never move unless a Stuck verdict started a deployment.
+//! Property tests of the reconfiguration controller: arbitrary inputs never panic, the legs
+//! never move unless a confirmed run of Stuck verdicts started a deployment, and only a
+//! confirmed run of Moving verdicts counts as regained mobility.
 
 use std::time::Duration;
 
@@ -190,7 +191,7 @@ proptest! {
     }
 }
 
-/// The escalation and re-stall parameters on top of [`params`].
+/// The escalation, re-stall and regained-mobility parameters on top of [`params`].
 fn policy_params() -> impl Strategy<Value = ReconfigParams> {
     (
         params(),
@@ -198,15 +199,19 @@ fn policy_params() -> impl Strategy<Value = ReconfigParams> {
         prop_oneof![Just(0.0), 0.0..20.0f64],
         prop_oneof![Just(0.0), 0.0..5.0f64],
         prop_oneof![Just(0.0), 0.0..5.0f64],
+        prop_oneof![Just(0.0), Just(1.0), 0.0..3.0f64],
     )
-        .prop_map(|(p, escalation, window, restall, confirm)| ReconfigParams {
-            escalation_cycles: escalation,
-            restall_window_s: window,
-            restall_confirm_s: restall,
-            confirm_stuck_s: confirm,
-            max_deployments: p.max_deployments + 3,
-            ..p
-        })
+        .prop_map(
+            |(p, escalation, window, restall, confirm, mobility)| ReconfigParams {
+                escalation_cycles: escalation,
+                restall_window_s: window,
+                restall_confirm_s: restall,
+                confirm_stuck_s: confirm,
+                mobility_confirm_s: mobility,
+                max_deployments: p.max_deployments + 3,
+                ..p
+            },
+        )
 }
 
 /// A walk in time: each step an input after a delay, so that deployments play out.
@@ -215,7 +220,7 @@ fn walk() -> impl Strategy<Value = Vec<(u8, f64)>> {
         (
             prop_oneof![
                 40 => Just(0u8), // Stuck verdict
-                2 => Just(1u8), // Moving verdict
+                6 => Just(1u8), // Moving verdict
                 6 => Just(2u8), // Unknown verdict
                 12 => Just(3u8), // tick
                 2 => Just(4u8), // the pose being played is reached
@@ -230,10 +235,13 @@ fn walk() -> impl Strategy<Value = Vec<(u8, f64)>> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
-    /// With escalation and the re-stall rule: leg actions are the gait's poses (kind, index and
-    /// duration), the wheels are stopped whenever a leg pose goes out, each deployment plays
-    /// the cycles its escalation allows, and a deployment confirmed in less than the
-    /// confirmation time was a re-stall within the window with no Moving verdict since.
+    /// With escalation, the re-stall rule and the confirmation of regained mobility: leg
+    /// actions are the gait's poses (kind, index and duration), the wheels are stopped
+    /// whenever a leg pose goes out, a deployment starts only on a Stuck verdict that ends a
+    /// run held for the confirmation time (or, for a re-stall within the window with no
+    /// regained mobility since, the re-stall's), each deployment plays the cycles its
+    /// escalation allows, and the count of failed deployments only falls when Moving verdicts
+    /// alone have held for `mobility_confirm_s` (or on a restart).
     #[test]
     fn escalation_and_restalls_keep_the_legs_safe(
         params in policy_params(),
@@ -251,9 +259,13 @@ proptest! {
         let mut cycle = 0u32;
         // When the legs last retracted, while no Moving verdict regained mobility since.
         let mut retracted: Option<f64> = None;
+        // The first Moving verdict since the last other verdict or detector reset, judged or
+        // not: never later than the start of the controller's own run of Moving verdicts.
+        let mut moving_from: Option<f64> = None;
         for (what, dt) in walk {
             t += dt;
             let run_start = c.stuck_since();
+            let failed_before = c.failed_deployments();
             let log_len = c.transitions().len();
             let actions = match what {
                 0 => c.on_verdict(&Verdict::new(VerdictKind::Stuck, t)),
@@ -271,6 +283,14 @@ proptest! {
                 }
             }
             .unwrap();
+            match what {
+                1 => {
+                    moving_from.get_or_insert(t);
+                }
+                0 | 2 => moving_from = None,
+                _ => {}
+            }
+            let mut restarted = false;
             for tr in &c.transitions()[log_len..] {
                 match tr.cause {
                     Cause::Stuck { verdict_time, deployment, cycles: n } => {
@@ -280,8 +300,12 @@ proptest! {
                             || n == params.leg_cycles_per_deployment);
                         cycles = n;
                         cycle = 1;
+                        prop_assert_eq!(what, 0, "a deployment on another input");
+                        prop_assert_eq!(verdict_time, t);
                         let since = run_start.unwrap_or(verdict_time);
                         let held = verdict_time - since;
+                        let shortest = params.confirm_stuck_s.min(params.restall_confirm_s);
+                        prop_assert!(held >= shortest - 1e-9, "deployed after {} s", held);
                         if held < params.confirm_stuck_s - 1e-9 {
                             let r = retracted.expect("a short confirmation without a retraction");
                             prop_assert!(deployment > 1);
@@ -289,6 +313,14 @@ proptest! {
                             prop_assert!(since - r <= params.restall_window_s + 1e-9);
                             prop_assert!(held >= params.restall_confirm_s - 1e-9);
                         }
+                    }
+                    Cause::ProgressDiscontinued { verdict_time, deployments } => {
+                        prop_assert_eq!(what, 0, "gave up on another input");
+                        prop_assert_eq!(verdict_time, t);
+                        prop_assert_eq!(deployments, params.max_deployments);
+                        let held = verdict_time - run_start.unwrap_or(verdict_time);
+                        let shortest = params.confirm_stuck_s.min(params.restall_confirm_s);
+                        prop_assert!(held >= shortest - 1e-9, "gave up after {} s", held);
                     }
                     Cause::NextLegCycle { cycle: k } => {
                         prop_assert_eq!(k, cycle + 1);
@@ -299,7 +331,23 @@ proptest! {
                         prop_assert_eq!(cycle, cycles, "retracted after {} of {}", cycle, cycles);
                         retracted = Some(tr.time);
                     }
-                    Cause::MobilityRegained { .. } | Cause::Started => retracted = None,
+                    Cause::MobilityRegained { verdict_time, after } => {
+                        prop_assert_eq!(what, 1, "mobility regained on another input");
+                        prop_assert_eq!(verdict_time, t);
+                        prop_assert_eq!(after, failed_before);
+                        prop_assert!(after > 0);
+                        let held = moving_from.map(|m| t - m);
+                        prop_assert!(
+                            held.is_some_and(|h| h >= params.mobility_confirm_s),
+                            "regained after {:?} s of Moving, {} needed", held,
+                            params.mobility_confirm_s
+                        );
+                        retracted = None;
+                    }
+                    Cause::Started => {
+                        retracted = None;
+                        restarted = true;
+                    }
                     Cause::Halted => {
                         legs_out = false;
                         retracted = None;
@@ -314,7 +362,10 @@ proptest! {
                         wheels_on = true;
                     }
                     Action::StopWheels | Action::GiveUp { .. } => wheels_on = false,
-                    Action::ResetDetector => legs_out = false,
+                    Action::ResetDetector => {
+                        legs_out = false;
+                        moving_from = None;
+                    }
                     Action::DeployLegs { pose, duration }
                     | Action::GaitStep { pose, duration }
                     | Action::RetractLegs { pose, duration } => {
@@ -334,6 +385,13 @@ proptest! {
                 }
             }
             prop_assert!(c.failed_deployments() <= params.max_deployments);
+            // The count falls only when mobility is regained (or on a restart).
+            let regained = c.transitions()[log_len..]
+                .iter()
+                .any(|tr| matches!(tr.cause, Cause::MobilityRegained { .. }));
+            if c.failed_deployments() < failed_before {
+                prop_assert!(regained || restarted, "count fell from {}", failed_before);
+            }
         }
     }
 }

@@ -6,19 +6,19 @@
 //! ```text
 //! cargo run --release -p rover-sim --example experiment [-- --trials N --duration S --csv
 //!     --totals --threads N --courses LIST --lights LIST --gaits LIST --thesis --confirm S
-//!     --restall-window S --restall-confirm S --escalation N --unmatched N --min-area N
-//!     --min-contrast C --require-landmarks yes|no --denoise]
+//!     --restall-window S --restall-confirm S --escalation N --mobility-confirm S
+//!     --unmatched N --min-area N --min-contrast C --require-landmarks yes|no --denoise]
 //! ```
 //!
 //! `--courses` takes built-in course names and `plain-tile` / `plain-solid` (25 m of floor with
 //! the default rocks and no barrier: a drive on which the legs must never deploy). `--thesis`
 //! runs the detector and controller as the thesis describes them
 //! ([`DetectorParams::thesis`], [`ReconfigParams::thesis`]: no confirmation time, no re-stall
-//! rule); the flags after it change single parameters (`--restall-window`, `--restall-confirm`
-//! and `--escalation` set the controller's `restall_window_s`, `restall_confirm_s` and
-//! `escalation_cycles`). `--denoise` turns on the pipeline's denoising of noisy frames
-//! ([`DenoiseParams::default`]: a 3x3 box on frames whose ground window is noisy, such as the
-//! twin's 5 % light).
+//! rule); the flags after it change single parameters (`--restall-window`, `--restall-confirm`,
+//! `--escalation` and `--mobility-confirm` set the controller's `restall_window_s`,
+//! `restall_confirm_s`, `escalation_cycles` and `mobility_confirm_s`). `--denoise` turns on
+//! the pipeline's denoising of noisy frames ([`DenoiseParams::default`]: a 3x3 box on frames
+//! whose ground window is noisy, such as the twin's 5 % light).
 
 use rover_hal::gait::BuiltinGait;
 use rover_hal::reconfig::ReconfigParams;
@@ -91,6 +91,10 @@ fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
             }
             "--escalation" => {
                 config.base.controller.escalation_cycles = value()?.parse().map_err(bad)?
+            }
+            "--mobility-confirm" => {
+                config.base.controller.mobility_confirm_s =
+                    value()?.parse().map_err(|e| format!("{e}"))?
             }
             "--unmatched" => detector.max_unmatched_landmarks = value()?.parse().map_err(bad)?,
             "--min-area" => detector.min_landmark_area = value()?.parse().map_err(bad)?,
@@ -177,7 +181,8 @@ fn main() -> ExitCode {
             eprintln!(
                 "usage: experiment [--trials N] [--duration S] [--threads N] [--csv] [--totals] \
                  [--courses LIST] [--lights LIST] [--gaits LIST] [--thesis] [--confirm S] \
-                 [--restall-window S] [--restall-confirm S] [--escalation N] [--unmatched N] \
+                 [--restall-window S] [--restall-confirm S] [--escalation N] \
+                 [--mobility-confirm S] [--unmatched N] \
                  [--min-area N] [--min-contrast C] \
                  [--require-landmarks yes|no] [--denoise]"
             );

@@ -13,12 +13,15 @@
 //! Then the way out: one push gets 4 cm up a dune, so the legs retract inside it and the wheels
 //! stall again. The controller's re-stall rule (`ReconfigParams::restall_window_s`) confirms
 //! such a stall in 2 s instead of 4 s; the last tests compare it with the old policy, here and
-//! on the built-in 12 cm dune.
+//! on the built-in 12 cm dune, and check that a Moving flicker at 50 % light no longer turns
+//! the rule off (`ReconfigParams::mobility_confirm_s`).
 
+use rover_hal::gait::BuiltinGait;
 use rover_hal::reconfig::{Cause, DEFAULT_RESTALL_CONFIRM_S, ReconfigParams};
-use rover_sim::closed_loop::{ClosedLoop, SimConfig};
+use rover_sim::closed_loop::{ClosedLoop, SimConfig, SimGait};
 use rover_sim::course::{Course, ZoneKind};
 use rover_sim::metrics::MetricParams;
+use rover_sim::render::Lighting;
 use terrain_core::motion::{DetectorParams, VerdictKind};
 
 /// Where the long run stalled (m): inside the dune of its 18th round.
@@ -156,6 +159,8 @@ struct Crossing {
     /// Stuck confirmation.
     restall_s: Vec<f64>,
     false_deployments: u32,
+    /// Times mobility counted as regained by then.
+    regained: usize,
 }
 
 fn cross(mut config: SimConfig, controller: ReconfigParams) -> Crossing {
@@ -189,10 +194,12 @@ fn cross(mut config: SimConfig, controller: ReconfigParams) -> Crossing {
     let run = cl.finish().unwrap();
     let mut restall_s = Vec::new();
     let mut retracted = None;
+    let mut regained = 0;
     for t in run.timeline.transitions() {
         match t.cause {
             Cause::LegsRetracted => retracted = Some(t.time),
             Cause::Stuck { .. } => restall_s.extend(retracted.map(|r| t.time - r)),
+            Cause::MobilityRegained { .. } => regained += 1,
             _ => {}
         }
     }
@@ -203,6 +210,7 @@ fn cross(mut config: SimConfig, controller: ReconfigParams) -> Crossing {
         leg_s,
         restall_s,
         false_deployments: run.metrics.false_deployments,
+        regained,
     };
     let restalls: Vec<String> = out.restall_s.iter().map(|s| format!("{s:.1}")).collect();
     println!(
@@ -283,4 +291,50 @@ fn the_long_runs_stall_spot_is_left_one_restall_sooner() {
     );
     assert!((old.leg_s - new.leg_s).abs() < 0.15);
     assert_eq!(new.false_deployments, 0);
+}
+
+/// At 50 % light the stuck rover's verdicts flicker. With the six-leg gait in the built-in dune
+/// (seed 2), the first judged verdict of a re-stall was Moving, a single frame: counted as
+/// regained mobility (`mobility_confirm_s = 0`, the behaviour before), it reset the failure
+/// count and that re-stall was confirmed over the whole 4 s. Held Moving verdicts are needed
+/// now (2 s by default): the same deployments and leg time, through 2 s sooner, and the rover
+/// is never taken for free while it is stuck in the dune.
+#[test]
+fn a_moving_flicker_in_the_dune_does_not_turn_the_restall_rule_off() {
+    let mut c = SimConfig::new(Course::builtin("solid-then-dune").unwrap());
+    c.duration_s = 180.0;
+    c.gait = SimGait::Builtin(BuiltinGait::SixLeg);
+    c.lighting = Lighting::thesis_percent(50).unwrap();
+    c.seed = 2;
+    let tau = c.vision.detector.tau;
+    let flicker_counts = ReconfigParams {
+        mobility_confirm_s: 0.0,
+        ..ReconfigParams::default()
+    };
+    let old = cross(c.clone(), flicker_counts);
+    let new = cross(c, ReconfigParams::default());
+    assert_eq!((old.regained, new.regained), (1, 0));
+    assert_eq!((old.deployments, new.deployments), (3, 3));
+    assert!(
+        (old.seconds - new.seconds - 2.0).abs() <= 0.21,
+        "{} s against {} s",
+        old.seconds,
+        new.seconds
+    );
+    assert!((old.leg_s - new.leg_s).abs() < 0.15);
+    assert_eq!((old.false_deployments, new.false_deployments), (0, 0));
+    // Both re-stalls now confirm in the re-stall's 2 s after the detector's tau (within a few
+    // frames: at 50 % a flicker may start the run a frame or two late); before, one took 4 s.
+    assert_eq!(new.restall_s.len(), 2);
+    let limit = tau + DEFAULT_RESTALL_CONFIRM_S + 0.5;
+    assert!(
+        new.restall_s.iter().all(|&s| s <= limit),
+        "{:?}",
+        new.restall_s
+    );
+    assert!(
+        old.restall_s.iter().any(|&s| s > limit),
+        "{:?}",
+        old.restall_s
+    );
 }
