@@ -27,7 +27,13 @@
 //! the judged frames, the dropped frames, the verdicts by kind, the actions (commands to the
 //! devices) by kind and the events equal what the loop counted, lap by lap and in total; and the
 //! resident memory at the end is within `--max-growth` percent (default 5) of what it was after
-//! the warm-up. The exit code is non-zero when any check fails.
+//! the warm-up. The exit code is non-zero when any check fails. The report splits the resident
+//! memory into anonymous (heap, malloc arenas, stacks) and file-backed (code) pages and counts
+//! the threads and open files after every lap. With `--respawn`, the first laps' new emulator
+//! threads cost memory once that a restart does not: libc's thread exit code faulted in, and
+//! glibc's malloc arena of each thread, which keeps up to 128 kB of freed memory, filled by
+//! both threads as they take each other's arena (docs/reliability.md, "Restarts");
+//! `tests/respawn.rs` checks that a respawned loop leaks no heap, thread or terminal.
 
 use rover_sim::closed_loop::{ClosedLoop, SimConfig};
 use rover_sim::course::Course;
@@ -150,15 +156,26 @@ fn rss_kb() -> Option<(u64, u64)> {
     Some((field("VmRSS:")?, field("VmHWM:")?))
 }
 
-/// Anonymous resident memory (kB: the heap, the threads' arenas and stacks; the code and other
-/// file-backed pages left out), from /proc/self/status.
-fn anon_kb() -> Option<u64> {
+/// A `kB` field of /proc/self/status: `RssAnon:` (anonymous resident memory: the heap, the
+/// threads' malloc arenas and stacks) or `RssFile:` (file-backed: the code and other mapped
+/// files, faulted in as code paths run for the first time).
+fn status_kb(name: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     status
         .lines()
-        .find_map(|l| l.strip_prefix("RssAnon:"))
+        .find_map(|l| l.strip_prefix(name))
         .and_then(|v| v.split_whitespace().next())
         .and_then(|v| v.parse().ok())
+}
+
+/// Anonymous and file-backed resident memory (kB), from /proc/self/status.
+fn anon_and_file_kb() -> (Option<u64>, Option<u64>) {
+    (status_kb("RssAnon:"), status_kb("RssFile:"))
+}
+
+/// Entries of a /proc/self directory (`task`: threads, `fd`: open files; 0 without /proc).
+fn proc_entries(dir: &str) -> usize {
+    std::fs::read_dir(format!("/proc/self/{dir}")).map_or(0, |d| d.count())
 }
 
 /// A writer shared by the laps' sinks (each lap's loop owns its sink).
@@ -424,7 +441,7 @@ fn run(o: &Options) -> Result<bool, String> {
                 if let Some((rss, _)) = rss_kb() {
                     if warm.is_none() {
                         warm = Some((total, rss));
-                        anon.0 = anon_kb();
+                        anon.0 = Some(anon_and_file_kb());
                     }
                     samples.push((total, rss));
                 }
@@ -440,7 +457,7 @@ fn run(o: &Options) -> Result<bool, String> {
             if total >= o.frames {
                 // The end: measured with the loop, its emulators and threads still alive.
                 end_rss = rss_kb();
-                anon.1 = anon_kb();
+                anon.1 = Some(anon_and_file_kb());
                 break;
             }
             if cl.step_frame().map_err(|e| e.to_string())?.is_none() {
@@ -486,7 +503,7 @@ fn run(o: &Options) -> Result<bool, String> {
         deployments += run.metrics.deployments;
         ends.push(format!(
             "lap {}: {} frames, {:.1} s, x {:.2} m, {} deployments, {} missed stalls, {}; \
-             {} open files, RSS {} kB after it",
+             {} threads and {} open files, RSS {} kB after it",
             laps.len(),
             run.counters.frames,
             run.metrics.duration_s,
@@ -494,7 +511,8 @@ fn run(o: &Options) -> Result<bool, String> {
             run.metrics.deployments,
             run.metrics.missed_stuck,
             restarted.unwrap_or_else(|| run.end.to_string()),
-            std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count()),
+            proc_entries("task"),
+            proc_entries("fd"),
             rss_kb().map_or(0, |r| r.0)
         ));
         laps.push(run.counters);
@@ -529,11 +547,18 @@ fn run(o: &Options) -> Result<bool, String> {
                     .map(|(a, _)| format!(" ({a} kB once the loop and its emulators are gone)"))
                     .unwrap_or_default()
             );
-            if let (Some(w), Some(e)) = anon {
+            if let (Some((Some(w), wf)), Some((Some(e), ef))) = anon {
                 println!(
                     "anonymous resident memory after warm-up {w} kB, at the end {e} kB: {:+.2} %",
                     (e as f64 - w as f64) / w.max(1) as f64 * 100.0
                 );
+                if let (Some(wf), Some(ef)) = (wf, ef) {
+                    println!(
+                        "file-backed resident memory (code, mapped files) after warm-up {wf} kB, \
+                         at the end {ef} kB: {:+} kB",
+                        ef as i64 - wf as i64
+                    );
+                }
             }
             Some(g)
         }

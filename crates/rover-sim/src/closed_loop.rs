@@ -45,7 +45,7 @@ use crate::legs::{LegChannel, LegMap};
 use crate::metrics::{MetricParams, Metrics, MetricsAccumulator};
 use crate::physics::{GroundTruth, RoverParams};
 use crate::render::{Lighting, RenderParams, twin_camera};
-use crate::sim::Twin;
+use crate::sim::{Twin, TwinSpec};
 use crate::stream::TimelineSink;
 use crate::timeline::{
     Counters, DetectionSnapshot, EndReason, Event, EventKind, FrameRecord, Retention,
@@ -541,31 +541,21 @@ impl ClosedLoop {
             .filter(|z| z.kind.stalls_wheels())
             .map(|z| z.end)
             .reduce(f64::max);
+        let spec = TwinSpec {
+            course,
+            rover: config.rover,
+            camera,
+            render,
+            legs,
+            dt: config.physics_dt,
+            frame_period: 1.0 / config.fps,
+        };
         let (twin, old_pipeline) = match reuse {
             Some((mut twin, pipeline)) => {
-                twin.renew(
-                    course,
-                    config.rover,
-                    camera,
-                    render,
-                    legs,
-                    config.physics_dt,
-                    1.0 / config.fps,
-                )?;
+                twin.renew(spec)?;
                 (twin, Some(pipeline))
             }
-            None => (
-                Twin::new(
-                    course,
-                    config.rover,
-                    camera,
-                    render,
-                    legs,
-                    config.physics_dt,
-                    1.0 / config.fps,
-                )?,
-                None,
-            ),
+            None => (Twin::from_spec(spec)?, None),
         };
 
         let (motors, servos, clock) = match devices {

@@ -79,29 +79,47 @@ pub struct Twin {
     frames: u64,
 }
 
-/// The clock and the rover of a twin on `course`, both checked: shared by [`Twin::new`] and
-/// [`Twin::renew`], which must refuse the same arguments.
-fn clock_and_rover(
-    course: &Course,
-    rover: RoverParams,
-    dt: f64,
-    frame_period: f64,
-) -> Result<(SimClock, Rover)> {
-    let clock = SimClock::new(dt)?;
-    if !(frame_period.is_finite() && frame_period >= clock.dt()) {
-        return Err(Error::param(
-            "frame_period",
-            frame_period,
-            "must be finite and at least the physics step",
-        ));
+/// What a twin is built from: [`Twin::from_spec`] builds one, [`Twin::renew`] makes an
+/// existing twin the one it would build ([`Twin::new`] takes the same fields one by one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinSpec {
+    /// The course (its rocks placed by its own seed).
+    pub course: Course,
+    /// The rover's physics.
+    pub rover: RoverParams,
+    /// The camera.
+    pub camera: CameraModel,
+    /// The renderer's light, texture and noise.
+    pub render: RenderParams,
+    /// Which servo pulses mean "legs down" and "pushing".
+    pub legs: LegMap,
+    /// The physics step, seconds (e.g. 0.01).
+    pub dt: f64,
+    /// The camera's frame period, seconds (e.g. 0.1 for 10 frames per second); at least `dt`.
+    pub frame_period: f64,
+}
+
+impl TwinSpec {
+    /// The clock and the rover of a twin of this spec, both checked: shared by
+    /// [`Twin::from_spec`] and [`Twin::renew`], which must refuse the same specs.
+    fn clock_and_rover(&self) -> Result<(SimClock, Rover)> {
+        let clock = SimClock::new(self.dt)?;
+        if !(self.frame_period.is_finite() && self.frame_period >= clock.dt()) {
+            return Err(Error::param(
+                "frame_period",
+                self.frame_period,
+                "must be finite and at least the physics step",
+            ));
+        }
+        Ok((clock, Rover::on_course(self.rover, &self.course)?))
     }
-    Ok((clock, Rover::on_course(rover, course)?))
 }
 
 impl Twin {
     /// A twin at the course's start. `dt` is the physics step, `frame_period` the camera's
     /// (seconds; e.g. 0.01 and 0.1 for 10 frames per second). The first frame is rendered at
-    /// once. Refused if any parameter is out of range.
+    /// once. Refused if any parameter is out of range. The same as [`Twin::from_spec`] with
+    /// these fields.
     pub fn new(
         course: Course,
         rover: RoverParams,
@@ -111,45 +129,74 @@ impl Twin {
         dt: f64,
         frame_period: f64,
     ) -> Result<Self> {
-        let (clock, rover) = clock_and_rover(&course, rover, dt, frame_period)?;
-        let mut renderer = Renderer::new(camera, &course, render)?;
-        let frame = renderer.render_new(&Pose::from(rover.state()), 0)?;
-        Ok(Twin {
+        Self::from_spec(TwinSpec {
             course,
             rover,
-            renderer,
+            camera,
+            render,
             legs,
+            dt,
+            frame_period,
+        })
+    }
+
+    /// A twin at the course's start, built from `spec`; the first frame is rendered at once.
+    /// Refused if any field is out of range.
+    ///
+    /// ```
+    /// use rover_sim::course::Course;
+    /// use rover_sim::legs::{LegChannel, LegMap};
+    /// use rover_sim::physics::RoverParams;
+    /// use rover_sim::render::{RenderParams, twin_camera};
+    /// use rover_sim::sim::{Twin, TwinSpec};
+    ///
+    /// let ch = |channel| LegChannel { channel, from_us: 1000, to_us: 2000 };
+    /// let spec = TwinSpec {
+    ///     course: Course::builtin("sand")?,
+    ///     rover: RoverParams::default(),
+    ///     camera: twin_camera(80, 60)?,
+    ///     render: RenderParams::default(),
+    ///     legs: LegMap::new(vec![ch(0)], vec![ch(1)])?,
+    ///     dt: 0.01,
+    ///     frame_period: 0.1,
+    /// };
+    /// let mut twin = Twin::from_spec(spec.clone())?;
+    /// assert_eq!(twin.frames_rendered(), 1);
+    /// twin.renew(spec)?; // the same twin again, in the buffers it has
+    /// assert_eq!(twin.now(), 0.0);
+    /// # Ok::<(), rover_sim::Error>(())
+    /// ```
+    pub fn from_spec(spec: TwinSpec) -> Result<Self> {
+        let (clock, rover) = spec.clock_and_rover()?;
+        let mut renderer = Renderer::new(spec.camera, &spec.course, spec.render)?;
+        let frame = renderer.render_new(&Pose::from(rover.state()), 0)?;
+        Ok(Twin {
+            course: spec.course,
+            rover,
+            renderer,
+            legs: spec.legs,
             clock,
             frame,
-            frame_period,
+            frame_period: spec.frame_period,
             frames: 1,
         })
     }
 
-    /// Makes this twin the one [`Twin::new`] would build with these arguments, in the
-    /// buffers it already has (the renderer's tables, the frame): a restarted run
+    /// Makes this twin the one [`Twin::from_spec`] would build of `spec`, in the buffers it
+    /// already has (the renderer's tables, the frame): a restarted run
     /// ([`ClosedLoop::restart`](crate::closed_loop::ClosedLoop::restart)) reallocates none of
-    /// them. Refused if any parameter is out of range (checked before the twin changes).
-    #[allow(clippy::too_many_arguments)]
-    pub fn renew(
-        &mut self,
-        course: Course,
-        rover: RoverParams,
-        camera: CameraModel,
-        render: RenderParams,
-        legs: LegMap,
-        dt: f64,
-        frame_period: f64,
-    ) -> Result<()> {
-        let (clock, rover) = clock_and_rover(&course, rover, dt, frame_period)?;
-        self.renderer.renew(camera, &course, render)?;
+    /// them. Refused if any field is out of range (checked before the twin changes).
+    pub fn renew(&mut self, spec: TwinSpec) -> Result<()> {
+        let (clock, rover) = spec.clock_and_rover()?;
+        self.renderer
+            .renew(spec.camera, &spec.course, spec.render)?;
         self.renderer
             .render(&Pose::from(rover.state()), 0, &mut self.frame)?;
-        self.course = course;
+        self.course = spec.course;
         self.rover = rover;
-        self.legs = legs;
+        self.legs = spec.legs;
         self.clock = clock;
-        self.frame_period = frame_period;
+        self.frame_period = spec.frame_period;
         self.frames = 1;
         Ok(())
     }

@@ -164,24 +164,20 @@ fn a_renewed_twin_renders_and_steps_as_a_fresh_one() {
         LegMap::new(vec![ch(0)], vec![ch(1)]).unwrap()
     };
     use rover_sim::render::{RenderParams, twin_camera};
-    use rover_sim::sim::{FixedMotors, FixedServos, Twin};
-    let course = |seed| config(seed, 1.0).course.with_seed(seed);
-    let render = |seed| RenderParams {
-        seed,
-        ..RenderParams::default()
+    use rover_sim::sim::{FixedMotors, FixedServos, Twin, TwinSpec};
+    let spec = |w, h, seed| TwinSpec {
+        course: config(seed, 1.0).course.with_seed(seed),
+        rover: RoverParams::default(),
+        camera: twin_camera(w, h).unwrap(),
+        render: RenderParams {
+            seed,
+            ..RenderParams::default()
+        },
+        legs: legs(),
+        dt: 0.01,
+        frame_period: 0.1,
     };
-    let twin = |w, h, seed| {
-        Twin::new(
-            course(seed),
-            RoverParams::default(),
-            twin_camera(w, h).unwrap(),
-            render(seed),
-            legs(),
-            0.01,
-            0.1,
-        )
-        .unwrap()
-    };
+    let twin = |w, h, seed| Twin::from_spec(spec(w, h, seed)).unwrap();
     let mut motors = FixedMotors(MotorState::duty(0.4));
     let mut servos = FixedServos::default();
     // Another size, seed and course before: nothing of it is left in the renewed twin.
@@ -189,17 +185,7 @@ fn a_renewed_twin_renders_and_steps_as_a_fresh_one() {
     for _ in 0..25 {
         renewed.step(&mut motors, &mut servos).unwrap();
     }
-    renewed
-        .renew(
-            course(2),
-            RoverParams::default(),
-            twin_camera(120, 90).unwrap(),
-            render(2),
-            legs(),
-            0.01,
-            0.1,
-        )
-        .unwrap();
+    renewed.renew(spec(120, 90, 2)).unwrap();
     let mut fresh = twin(120, 90, 2);
     assert_eq!(renewed.frame(), fresh.frame());
     assert_eq!(renewed.frames_rendered(), 1);
@@ -211,37 +197,41 @@ fn a_renewed_twin_renders_and_steps_as_a_fresh_one() {
         assert_eq!(renewed.frame(), fresh.frame());
     }
     assert!(fresh.frames_rendered() > 1);
-    // Out of range: refused.
-    let bad = RenderParams {
-        contrast: f64::NAN,
-        ..RenderParams::default()
+    // `Twin::new` with the same fields builds the same twin.
+    let s = spec(120, 90, 2);
+    let mut positional = Twin::new(
+        s.course,
+        s.rover,
+        s.camera,
+        s.render,
+        s.legs,
+        s.dt,
+        s.frame_period,
+    )
+    .unwrap();
+    let mut fresh = twin(120, 90, 2);
+    for _ in 0..30 {
+        let a = positional.step(&mut motors, &mut servos).unwrap();
+        let b = fresh.step(&mut motors, &mut servos).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(positional.frame(), fresh.frame());
+    }
+    // Out of range: refused, by `renew` and `from_spec` alike.
+    let bad_render = TwinSpec {
+        render: RenderParams {
+            contrast: f64::NAN,
+            ..RenderParams::default()
+        },
+        ..spec(120, 90, 3)
     };
-    assert!(
-        renewed
-            .renew(
-                course(3),
-                RoverParams::default(),
-                twin_camera(120, 90).unwrap(),
-                bad,
-                legs(),
-                0.01,
-                0.1,
-            )
-            .is_err()
-    );
-    assert!(
-        renewed
-            .renew(
-                course(3),
-                RoverParams::default(),
-                twin_camera(120, 90).unwrap(),
-                render(3),
-                legs(),
-                0.01,
-                0.001,
-            )
-            .is_err()
-    );
+    let bad_period = TwinSpec {
+        frame_period: 0.001,
+        ..spec(120, 90, 3)
+    };
+    for bad in [bad_render, bad_period] {
+        assert!(renewed.renew(bad.clone()).is_err());
+        assert!(Twin::from_spec(bad).is_err());
+    }
 }
 
 /// `config` keeping the latest `frames` frames and `changes` changes.
