@@ -11,10 +11,12 @@
 //!   whole source then a fill of the destination, the floor before, was 1.3-1.9x slower on
 //!   frames in cache.) `memcpy_{format}/{w}x{h}` copies the source bytes instead (reads them
 //!   and writes as many).
-//! - `resize_area_to_200x150/{w}x{h}` and `resize_area_by_0.37/{w}x{h}` (an arbitrary ratio:
-//!   `0.37 w x 0.37 h`, rounded): [`resize_area_with`] with a warm [`ResizeScratch`], also with
-//!   a `scalar/` id; `floor_resize_area_to_200x150/{w}x{h}` and `floor_resize_area_by_0.37/...`
-//!   read the grey source once (AVX2 XOR fold) and write that target's destination once.
+//! - `resize_area_to_200x150/{w}x{h}`, `resize_area_by_0.5/{w}x{h}` (exact halving) and
+//!   `resize_area_by_0.37/{w}x{h}` (an arbitrary ratio: `0.37 w x 0.37 h`, rounded):
+//!   [`resize_area_with`] with a warm [`ResizeScratch`], also with a `scalar/` id;
+//!   `floor_resize_area_to_200x150/{w}x{h}`, `floor_resize_area_by_0.5/...` and
+//!   `floor_resize_area_by_0.37/...` read the grey source once (AVX2 XOR fold) and write that
+//!   target's destination once.
 //!
 //! Each size replays 8 source frames (as the pipeline bench does): from 640x480 up a frame comes
 //! from L3 or memory, as a frame straight from a camera would; the 8 frames of 200x150 and
@@ -250,8 +252,9 @@ type TargetSize = fn(usize, usize) -> (usize, usize);
 
 fn bench_resize(c: &mut Criterion) {
     let frames: Vec<_> = SIZES.iter().map(|&(w, h)| grey_frames(w, h)).collect();
-    let targets: [(&str, TargetSize); 2] = [
+    let targets: [(&str, TargetSize); 3] = [
         ("resize_area_to_200x150", |_, _| (200, 150)),
+        ("resize_area_by_0.5", |w, h| (w / 2, h / 2)),
         ("resize_area_by_0.37", |w, h| {
             (
                 (w as f64 * 0.37).round() as usize,

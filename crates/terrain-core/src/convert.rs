@@ -19,12 +19,16 @@
 //! ([`crate::simd::Dispatch`]) is AVX2 or AVX-512 and the portable loops at
 //! [`Dispatch::Scalar`]; every level gives the same bytes (integer arithmetic only). Choose the
 //! level per call with [`to_gray_dispatch`] and [`ResizeScratch::with_dispatch`]; `Auto` (the
-//! default) follows [`crate::simd::default_dispatch`].
+//! default) follows [`crate::simd::default_dispatch`]. At [`Dispatch::Neon`] (aarch64) the
+//! conversions run NEON kernels (16 pixels per step, `convert/neon.rs`) and the resize the
+//! portable loops.
 
 use crate::error::{Error, FrameError, Result};
 use crate::frame::{GrayImage, GrayView, needed_len};
 use crate::simd::Dispatch;
 
+#[cfg(target_arch = "aarch64")]
+mod neon;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
@@ -182,6 +186,10 @@ pub fn to_gray_dispatch(
             // SAFETY: `use_avx2` checked that this CPU runs AVX2.
             return unsafe { x86::gray_row(format, row, out) };
         }
+        #[cfg(target_arch = "aarch64")]
+        if level == Dispatch::Neon {
+            return neon::gray_row(format, row, out);
+        }
         let _ = simd;
         scalar_row(format, row, out)
     };
@@ -315,7 +323,8 @@ pub struct ResizeScratch {
 /// vertical weights and divides. The weights are the overlaps divided by `gcd(sw, dw)` and
 /// `gcd(sh, dh)`, so an output's sums total at most `255 * sx * sy` with `sx = sw / gcd(sw, dw)`,
 /// `sy = sh / gcd(sh, dh)` and the divisor is `d = sx * sy` (the same rounding as the full
-/// divisor: see [`resize_area`]).
+/// divisor: see [`resize_area`]). When the reduced column weights fit bytes, a `pmaddubsw`
+/// kernel ([`Ub`]) does the horizontal reduction instead, 16 outputs per one or two shuffles.
 ///
 /// Available (`ok`) when every group's taps fit 16 bytes, an output has at most 8 taps,
 /// `sh <= 4 dh`, `sw >= 16`, `dw >= 32`, and a divisor plan exists: 16-bit vertical sums and a
@@ -356,6 +365,43 @@ struct HFirst {
     /// else the multiply-shift of `d`.
     inv: Option<f32>,
     magic: Option<(u64, u32)>,
+    /// The `pmaddubsw` horizontal kernel that replaces the `pmaddwd` one above when the reduced
+    /// column weights fit it (see [`Ub`]); its tables below.
+    ub: Ub,
+    /// [`Ub::Eight`]: word pairs per output (1 or 2), a mask and a weight vector each.
+    ub_pairs: usize,
+    /// Per block of 16 outputs (as `bases`): the window start of each lane ([`Ub::Eight`]:
+    /// 2, then 0s) or group of 4 outputs ([`Ub::Four`]: 4), then the block's first output.
+    ub_bases: Vec<[u32; 5]>,
+    /// Per block, `ub_pairs` ([`Ub::Eight`]) or 2 ([`Ub::Four`]) masks of 32 bytes.
+    ub_masks: Vec<u8>,
+    /// The weights matching the masks, byte for byte (0 for missing taps).
+    ub_weights: Vec<i8>,
+    /// [`Ub::Eight`] with one pair: every mask is the identity on the bytes with a weight and
+    /// each block's lane 1 window starts 16 bytes after lane 0's, so a block is one 32-byte
+    /// load, no shuffle (exact halving).
+    ub_direct: bool,
+}
+
+/// The horizontal kernel of [`HFirst`] on 8-bit weights: `pmaddubsw` multiplies 32 source
+/// bytes by 32 reduced column weights (each at most 127) and adds them in pairs (a pair's
+/// weights sum to at most 128, so `255 * 128` fits `i16`; the taps of an output are paired
+/// largest with smallest to keep the pairs under that bound). Twice the taps per instruction of
+/// `pmaddwd`, no widening to words first. Only with 16-bit row sums (not `wide`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+enum Ub {
+    /// Not available: the `pmaddwd` kernel.
+    #[default]
+    None,
+    /// Each 128-bit lane holds 8 consecutive outputs (their taps inside its 16-byte window),
+    /// word `j` pair `p` of output `j`; the `ub_pairs` (1 or 2) products are added as words.
+    /// For ratios up to about 2 (exact halving of the columns included).
+    Eight,
+    /// Each lane holds 4 outputs (as the `pmaddwd` kernel's groups), words `2 j` and `2 j + 1`
+    /// the two pairs of output `j` (at most 4 taps), added by a `pmaddwd` with ones. For ratios
+    /// up to about 3.
+    Four,
 }
 
 impl HFirst {
@@ -447,6 +493,138 @@ impl HFirst {
         self.inv = div_f32(d).filter(|_| wide);
         self.magic = magic_divisor(d).filter(|_| wide && self.inv.is_none());
         self.ok = self.div16.is_some() || self.inv.is_some() || self.magic.is_some();
+        self.ub = Ub::None;
+        if self.ok && !self.wide {
+            self.prepare_ub(swu, dwu, gx, taps);
+        }
+    }
+
+    /// The taps of output `o` as `(source column, reduced weight)`, in pairs whose weights sum
+    /// to at most 128, each weight at most 127 (largest with smallest; `(0, 0)` pads a pair),
+    /// `pairs` of them; `None` when no such pairing exists or there are more taps.
+    fn ub_pairs_of(
+        o: u64,
+        (swu, dwu, gx): (u64, u64, u64),
+        pairs: usize,
+    ) -> Option<Vec<[(u64, i8); 2]>> {
+        let (x0, x1) = source_span(o, swu, dwu);
+        let mut taps: Vec<(u64, u64)> = (x0..x1)
+            .map(|ix| (ix, overlap(o, ix, swu, dwu) / gx))
+            .collect();
+        if taps.len() > 2 * pairs || taps.iter().any(|&(_, w)| w > 127) {
+            return None;
+        }
+        taps.resize(2 * pairs, (x0, 0));
+        taps.sort_by_key(|&(_, w)| std::cmp::Reverse(w));
+        (0..pairs)
+            .map(|p| {
+                let (a, b) = (taps[p], taps[2 * pairs - 1 - p]);
+                (a.1 + b.1 <= 128).then_some([(a.0, a.1 as i8), (b.0, b.1 as i8)])
+            })
+            .collect()
+    }
+
+    /// The [`Ub`] tables for a source of `swu` columns to `dwu >= 32` (`gx = gcd`, at most
+    /// `taps` taps per output), leaving [`Ub::None`] when neither layout fits.
+    fn prepare_ub(&mut self, swu: u64, dwu: u64, gx: u64, taps: u64) {
+        let dw = dwu as usize;
+        let blocks = dw.div_ceil(16);
+        // The windows of `n` outputs from `first`: the start (moved back to fit the row) when
+        // their taps fit 16 bytes.
+        let window = |first: u64, n: u64| {
+            let (start, _) = source_span(first, swu, dwu);
+            let (_, end) = source_span(first + n - 1, swu, dwu);
+            let at = start.min(swu - 16);
+            (end - at <= 16).then_some(at)
+        };
+        let sizes = (swu, dwu, gx);
+        // Eight outputs per lane (8 outputs in 16 bytes: at most 3 taps each).
+        let pairs = taps.div_ceil(2) as usize;
+        'eight: {
+            if pairs > 2 {
+                break 'eight;
+            }
+            let mut masks = vec![0x80u8; blocks * pairs * 32];
+            let mut weights = vec![0i8; blocks * pairs * 32];
+            let mut bases = Vec::with_capacity(blocks);
+            for b in 0..blocks {
+                let o0 = (16 * b).min(dw - 16) as u64;
+                let mut base = [0, 0, 0, 0, o0 as u32];
+                for (lane, start) in base[..2].iter_mut().enumerate() {
+                    let first = o0 + 8 * lane as u64;
+                    let Some(at) = window(first, 8) else {
+                        break 'eight;
+                    };
+                    *start = at as u32;
+                    for j in 0..8 {
+                        let Some(pp) = Self::ub_pairs_of(first + j, sizes, pairs) else {
+                            break 'eight;
+                        };
+                        for (p, pair) in pp.iter().enumerate() {
+                            for (half, &(ix, w)) in pair.iter().enumerate() {
+                                let at_byte =
+                                    (b * pairs + p) * 32 + 16 * lane + 2 * j as usize + half;
+                                if w > 0 {
+                                    masks[at_byte] = (ix - at) as u8;
+                                    weights[at_byte] = w;
+                                }
+                            }
+                        }
+                    }
+                }
+                bases.push(base);
+            }
+            self.ub_direct = pairs == 1
+                && bases.iter().all(|b| b[1] == b[0] + 16)
+                && masks
+                    .iter()
+                    .zip(&weights)
+                    .enumerate()
+                    .all(|(i, (&m, &w))| w == 0 || m as usize == i % 16);
+            self.ub = Ub::Eight;
+            self.ub_pairs = pairs;
+            (self.ub_masks, self.ub_weights, self.ub_bases) = (masks, weights, bases);
+            return;
+        }
+        // Four outputs per lane, two pairs each.
+        if taps > 4 {
+            return;
+        }
+        let mut masks = vec![0x80u8; blocks * 64];
+        let mut weights = vec![0i8; blocks * 64];
+        let mut bases = Vec::with_capacity(blocks);
+        for b in 0..blocks {
+            let o0 = (16 * b).min(dw - 16) as u64;
+            let mut base = [0, 0, 0, 0, o0 as u32];
+            for (g, base) in base[..4].iter_mut().enumerate() {
+                let first = o0 + 4 * g as u64;
+                let Some(at) = window(first, 4) else {
+                    return;
+                };
+                *base = at as u32;
+                let (v, lane) = (g / 2, g % 2);
+                for j in 0..4 {
+                    let Some(pp) = Self::ub_pairs_of(first + j, sizes, 2) else {
+                        return;
+                    };
+                    for (q, pair) in pp.iter().enumerate() {
+                        for (half, &(ix, w)) in pair.iter().enumerate() {
+                            let at_byte =
+                                (b * 2 + v) * 32 + 16 * lane + 4 * j as usize + 2 * q + half;
+                            if w > 0 {
+                                masks[at_byte] = (ix - at) as u8;
+                                weights[at_byte] = w;
+                            }
+                        }
+                    }
+                }
+            }
+            bases.push(base);
+        }
+        self.ub = Ub::Four;
+        self.ub_pairs = 2;
+        self.ub_direct = false;
+        (self.ub_masks, self.ub_weights, self.ub_bases) = (masks, weights, bases);
     }
 }
 
@@ -633,9 +811,11 @@ fn magic_divisor(d: u64) -> Option<(u64, u32)> {
 /// per output row: the source rows under it are summed column by column with their vertical
 /// weights, then each output pixel takes its horizontal taps of those sums. 32-bit sums while
 /// `255 * src_w * src_h` fits, 64-bit beyond. The AVX2 path (AVX2 and AVX-512 levels) copies
-/// the rows when the sizes are equal; on mild ratios (at most about 3.5 source columns and 4
-/// source rows per output pixel) it reduces each source row horizontally first, 8 outputs per
-/// shuffle and `pmaddwd`, then adds up the reduced rows (1.1-2.5x the vertical-first kernel);
+/// the rows when the sizes are equal, and halves exactly (`2 w x 2 h` to `w x h`, `w >= 32`)
+/// by `pmaddubsw` pair sums of two rows; on mild ratios (at most about 3.5 source columns and
+/// 4 source rows per output pixel) it reduces each source row horizontally first, 16 outputs
+/// per one or two shuffles and `pmaddubsw` when the reduced column weights fit bytes (else 8
+/// outputs per shuffle and `pmaddwd`), then adds up the reduced rows;
 /// otherwise it sums two source rows per instruction over 32 or 64 columns (16-bit sums when
 /// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time,
 /// dividing by a multiply and a shift. Every path gives the same bytes as the portable one.
@@ -673,6 +853,12 @@ pub fn resize_area_with(
         for (y, out) in dst.rows_mut().enumerate() {
             out.copy_from_slice(src.row(y));
         }
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if use_avx2(level) && (sw, sh) == (2 * dw, 2 * dh) && dw >= 32 {
+        // SAFETY: `use_avx2` checked that this CPU runs AVX2.
+        unsafe { x86::resize_halve(src, dst) };
         return Ok(());
     }
     #[cfg(target_arch = "x86_64")]
@@ -896,5 +1082,85 @@ mod tests {
         assert_eq!(plan(64, 40, 31, 20).0, "none");
         assert_eq!(plan(640, 480, 237, 178).0, "wide magic");
         assert_eq!(plan(600, 40, 259, 20).0, "wide f32");
+    }
+
+    /// The `pmaddubsw` kernel each size pair gets (the sizes of `tests/convert_dispatch.rs`'s
+    /// `byte_weight_kernels_agree`), and its tables: every weight at most 127, every pair's
+    /// weights at most 128 in total, every tap of every output once with its reduced weight.
+    #[test]
+    fn byte_weight_plans() {
+        let plan = |sw: usize, sh, dw: usize, dh| {
+            let mut s = ResizeScratch::default();
+            s.prepare(sw, sh, dw, dh);
+            let h = s.hfirst;
+            if h.ub != Ub::None {
+                let (swu, dwu) = (sw as u64, dw as u64);
+                let gx = gcd(swu, dwu);
+                // Per output: (column, weight) of every tap found in the tables.
+                let mut seen = vec![Vec::new(); dw];
+                let vecs = if h.ub == Ub::Eight { h.ub_pairs } else { 2 };
+                for (b, base) in h.ub_bases.iter().enumerate() {
+                    for v in 0..vecs {
+                        let at = (b * vecs + v) * 32;
+                        let (m, w) = (&h.ub_masks[at..at + 32], &h.ub_weights[at..at + 32]);
+                        for pair in 0..16 {
+                            let (w0, w1) = (w[2 * pair], w[2 * pair + 1]);
+                            assert!(w0 >= 0 && w1 >= 0 && w0 as u32 + w1 as u32 <= 128);
+                            let lane = pair / 8;
+                            let o = base[4] as usize
+                                + if h.ub == Ub::Eight {
+                                    8 * lane + pair % 8
+                                } else {
+                                    4 * (2 * v + lane) + (pair % 8) / 2
+                                };
+                            let window = if h.ub == Ub::Eight {
+                                base[lane]
+                            } else {
+                                base[2 * v + lane]
+                            };
+                            for (k, wk) in [(2 * pair, w0), (2 * pair + 1, w1)] {
+                                if wk > 0 {
+                                    let col = window as u64 + m[k] as u64;
+                                    assert!(m[k] < 16 && col < swu);
+                                    // The last block overlaps the one before: count once.
+                                    if b + 1 < h.ub_bases.len() || o >= 16 * b {
+                                        seen[o].push((col, wk as u64));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                for (o, got) in seen.iter_mut().enumerate() {
+                    got.sort();
+                    let (x0, x1) = source_span(o as u64, swu, dwu);
+                    let want: Vec<_> = (x0..x1)
+                        .map(|ix| (ix, overlap(o as u64, ix, swu, dwu) / gx))
+                        .filter(|&(_, w)| w > 0)
+                        .collect();
+                    assert_eq!(*got, want, "{sw} -> {dw}: output {o}");
+                }
+            }
+            (h.ub, h.ub_pairs, h.ub_direct)
+        };
+        assert_eq!(plan(640, 48, 320, 30), (Ub::Eight, 1, true));
+        assert_eq!(plan(64, 48, 32, 30), (Ub::Eight, 1, true));
+        assert_eq!(plan(48, 20, 32, 20), (Ub::Eight, 1, false));
+        assert_eq!(plan(16, 9, 33, 40), (Ub::Eight, 1, false));
+        assert_eq!(plan(320, 240, 200, 150), (Ub::Eight, 2, false));
+        assert_eq!(plan(160, 40, 100, 30), (Ub::Eight, 2, false));
+        assert_eq!(plan(150, 40, 100, 30), (Ub::Eight, 1, false));
+        assert_eq!(plan(640, 480, 200, 150), (Ub::Four, 2, false));
+        assert_eq!(plan(200, 150, 74, 56), (Ub::Four, 2, false));
+        assert_eq!(plan(384, 60, 142, 30), (Ub::Four, 2, false));
+        assert_eq!(plan(1920, 1080, 710, 400), (Ub::Four, 2, false));
+        assert_eq!(plan(97, 50, 300, 170), (Ub::Eight, 1, false));
+        // Not taken: weights over 127 (257 -> 130), pairs over 128 (257 -> 100), more than 4
+        // taps (340 -> 100), row sums over 16 bits (640 -> 237), no horizontal-first plan.
+        assert_eq!(plan(257, 40, 130, 20).0, Ub::None);
+        assert_eq!(plan(640, 480, 237, 178).0, Ub::None);
+        assert_eq!(plan(257, 257, 100, 100).0, Ub::None);
+        assert_eq!(plan(340, 100, 100, 50).0, Ub::None);
+        assert_eq!(plan(1280, 720, 200, 150).0, Ub::None);
     }
 }

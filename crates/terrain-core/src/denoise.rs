@@ -8,7 +8,7 @@
 //!
 //! [`denoise`] filters a [`GrayView`] (any stride) into a caller-owned [`GrayImage`] of the
 //! same size; nothing is allocated. The filters ([`Denoise`]) are integer-exact: every
-//! dispatch level (scalar, AVX2) gives the same bytes.
+//! dispatch level (scalar, AVX2, NEON) gives the same bytes.
 //!
 //! **Borders** replicate the edge pixels: a window reaching past the frame reads the nearest
 //! pixel of the frame (OpenCV's `BORDER_REPLICATE`), so a uniform frame stays uniform up to its
@@ -35,7 +35,8 @@
 //! ```
 //!
 //! On x86-64 with AVX2 the rows run 32 pixels at a time ([`Dispatch::Avx2`], and
-//! [`Dispatch::Avx512`], which uses the same AVX2 kernels); elsewhere the portable scalar code.
+//! [`Dispatch::Avx512`], which uses the same AVX2 kernels); on aarch64 16 pixels at a time with
+//! NEON ([`Dispatch::Neon`]); elsewhere the portable scalar code.
 
 use crate::error::{Error, Result};
 use crate::frame::{GrayImage, GrayView};
@@ -285,6 +286,8 @@ enum Level {
     Scalar,
     #[cfg(target_arch = "x86_64")]
     Avx2,
+    #[cfg(target_arch = "aarch64")]
+    Neon,
 }
 
 impl Level {
@@ -294,6 +297,8 @@ impl Level {
             Dispatch::Avx2 | Dispatch::Avx512 if std::arch::is_x86_feature_detected!("avx2") => {
                 Ok(Level::Avx2)
             }
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => Ok(Level::Neon),
             _ => Ok(Level::Scalar),
         }
     }
@@ -305,6 +310,8 @@ impl Level {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `Level::Avx2` is only made when the CPU has AVX2.
             Level::Avx2 => unsafe { x86::row3(filter, rows, out) },
+            #[cfg(target_arch = "aarch64")]
+            Level::Neon => neon::row3(filter, rows, out),
             Level::Scalar => 0,
         };
         scalar::row3(filter, rows, out, done);
@@ -317,16 +324,21 @@ impl Level {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Level::Avx2 => unsafe { x86::gauss5(rows, out) },
+            #[cfg(target_arch = "aarch64")]
+            Level::Neon => neon::gauss5(rows, out),
             Level::Scalar => 0,
         };
         scalar::gauss5(rows, out, done);
     }
 }
 
-/// Rounded division by 9 for `s <= 2299` (a 3x3 sum plus 4), as the AVX2 kernel computes
-/// it: `(s * 14564) >> 17`. The unit test checks it equals `s / 9` on the whole range.
-#[cfg(any(test, target_arch = "x86_64"))]
+/// Rounded division by 9 for `s <= 2299` (a 3x3 sum plus 4), as the AVX2 and NEON kernels
+/// compute it: `(s * 14564) >> 17`. The unit test checks it equals `s / 9` on the whole range.
+#[cfg(any(test, target_arch = "x86_64", target_arch = "aarch64"))]
 const DIV9_MAGIC: u16 = 14564;
+
+#[cfg(target_arch = "aarch64")]
+mod neon;
 
 mod scalar {
     //! The portable kernels. Each fills an output row; the SIMD kernels fill an interior span

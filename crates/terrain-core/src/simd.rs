@@ -7,7 +7,11 @@
 //! trailing-zero counts). Each has a portable scalar implementation and, on x86-64, AVX2 and
 //! AVX-512 (F, BW, VL) ones chosen at run time; on aarch64 a NEON one ([`Dispatch::Neon`]:
 //! NEON is part of every aarch64 CPU, so that level is always supported there and never on
-//! x86-64). Every level gives bit-identical results: integer arithmetic only.
+//! x86-64). Every level gives bit-identical results: integer arithmetic only. The label
+//! painter of the connected components has a kernel at every level too; the conversions to grey
+//! and the denoiser follow the same levels with kernels of their own ([`crate::convert`],
+//! [`crate::denoise`]: AVX2 for both x86-64 levels, NEON on aarch64, where the area resize
+//! runs the portable code).
 //!
 //! [`Dispatch::Auto`] (the default everywhere) picks [`default_dispatch`]: the best level the
 //! CPU supports unless [`set_default_dispatch`] chose another. A pipeline or a region scratch
@@ -332,6 +336,8 @@ impl Kernels {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Dispatch::Avx2 => unsafe { x86::paint_band_avx2(dst, width, top, bottom, segs) },
+            #[cfg(target_arch = "aarch64")]
+            Dispatch::Neon => neon::paint_band(dst, width, top, bottom, segs),
             _ => scalar::paint_band(dst, width, top, bottom, segs),
         }
     }
@@ -1468,7 +1474,7 @@ mod x86 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     //! Every level's row kernels against per-pixel definitions, on the widths around the SIMD
     //! boundaries and the flush of the byte counters, and on the interval forms of each test.
     use super::{Dispatch, Kernels, words_for};
@@ -1476,7 +1482,8 @@ mod tests {
     use crate::ground::IntensitySet;
 
     /// A xorshift byte stream biased to the extremes (0, 127, 128, 255) and the set bounds: a
-    /// quarter of it from `special` (also the NEON kernels' tests' input).
+    /// quarter of it from `special` (also the NEON kernels' tests' input); plain xorshift bytes
+    /// when `special` is empty.
     pub(super) fn bytes(n: usize, seed: u64, special: &[u8]) -> Vec<u8> {
         let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
         (0..n)
@@ -1485,11 +1492,17 @@ mod tests {
                 s ^= s >> 7;
                 s ^= s << 17;
                 match s % 4 {
-                    0 => special[(s >> 8) as usize % special.len()],
+                    0 if !special.is_empty() => special[(s >> 8) as usize % special.len()],
                     _ => (s >> 24) as u8,
                 }
             })
             .collect()
+    }
+
+    /// `n` plain xorshift bytes from `seed`: the NEON conversion and denoiser tests' input.
+    #[cfg(target_arch = "aarch64")]
+    pub(crate) fn noise(n: usize, seed: u64) -> Vec<u8> {
+        bytes(n, seed, &[])
     }
 
     /// Sets of every form: both senses, `lo` 0 or not, spans on both sides of 127.

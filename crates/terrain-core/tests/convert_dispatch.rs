@@ -110,6 +110,33 @@ proptest! {
         }
     }
 
+    /// Mild ratios (the horizontal-first and halving kernels): outputs of 32 to 300 columns,
+    /// sources of 1 to 3.6 times as many columns and 0.5 to 4.2 times as many rows, random or
+    /// all-255 frames; every level equals the forced scalar path.
+    #[test]
+    fn resize_mild_ratios_every_level_matches_scalar(
+        dw in 32usize..=300, dh in 1usize..=40, rx in 10usize..=36, ry in 5usize..=42,
+        halve in any::<bool>(), pad in 0usize..20, flat in any::<bool>(), seed: u64,
+    ) {
+        let (w, h) = if halve { (2 * dw, 2 * dh) } else { (dw * rx / 10, (dh * ry / 10).max(1)) };
+        let stride = w + pad;
+        let data = if flat {
+            vec![255u8; stride * h]
+        } else {
+            reference::make_frame(w, h, stride, Style::Noise, seed)
+        };
+        let view = GrayView::new(&data, w, h, stride).unwrap();
+        let mut want = GrayImage::new(dw, dh).unwrap();
+        let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+        resize_area_with(view, &mut want, &mut scalar).unwrap();
+        for level in levels() {
+            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+            resize_area_with(view, &mut dst, &mut scratch).unwrap();
+            prop_assert_eq!(&dst, &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
+        }
+    }
+
     /// Larger frames (the naive reference is too slow there): every level equals the forced
     /// scalar path, which the test above holds to the reference.
     #[test]
@@ -280,6 +307,95 @@ fn horizontal_first_modes_agree() {
             }
         }
     }
+}
+
+/// Every level against the scalar path (and the scalar path against the reference when the
+/// reference is quick enough) on random, all-255 and all-0 frames with padded rows, each size
+/// resized twice with one scratch.
+fn agree_on(cases: &[(usize, usize, usize, usize)], seed: u64) {
+    let mut rng = reference::Prng(seed);
+    for &(w, h, dw, dh) in cases {
+        let pad = rng.below(9) as usize;
+        let stride = w + pad;
+        let frames = [
+            (0..stride * h).map(|_| rng.byte()).collect::<Vec<u8>>(),
+            vec![255u8; stride * h],
+            vec![0u8; stride * h],
+        ];
+        for data in &frames {
+            let view = GrayView::new(data, w, h, stride).unwrap();
+            let mut want = GrayImage::new(dw, dh).unwrap();
+            let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+            resize_area_with(view, &mut want, &mut scalar).unwrap();
+            if w * h * dw * dh <= 3_000_000 {
+                let reference =
+                    reference::resize_area(&reference::unpack(data, w, h, stride), dw, dh);
+                assert_eq!(img_of(&want), reference, "{w}x{h} -> {dw}x{dh}");
+            }
+            for level in levels() {
+                let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+                let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+                for _ in 0..2 {
+                    resize_area_with(view, &mut dst, &mut scratch).unwrap();
+                    assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}");
+                }
+            }
+        }
+    }
+}
+
+/// Sizes that take each `pmaddubsw` kernel of the horizontal-first path (the plans and their
+/// tables are checked in `convert.rs`'s unit tests, `byte_weight_plans`): 8 outputs a lane with
+/// one pair (a 32-byte load and no shuffle on halved columns, shuffled at 3 : 2 and when
+/// enlarging) and two pairs (8 : 5), 4 outputs a lane (16 : 5, 100 : 37, taps paired largest
+/// with smallest at 192 : 71); periods that do not divide the width (100 or 201 outputs, the
+/// last block moved back), 32 and 33 outputs, one output row, and the neighbours that fall back
+/// to the `pmaddwd` kernel (weights over 127, pairs over 128).
+#[test]
+fn byte_weight_kernels_agree() {
+    agree_on(
+        &[
+            (640, 48, 320, 30),   // one pair, halved columns: no shuffle
+            (64, 48, 32, 30),     // the same, 32 outputs: one block
+            (66, 7, 33, 5),       // halved columns, 33 outputs: the last block moved back
+            (48, 20, 32, 20),     // 3 : 2, one pair
+            (150, 40, 100, 30),   // 3 : 2, 100 outputs
+            (16, 9, 33, 40),      // enlarging, one pair
+            (97, 50, 300, 170),   // enlarging 97 : 300
+            (320, 240, 200, 150), // 8 : 5, two pairs
+            (160, 40, 100, 30),   // 8 : 5, 100 outputs
+            (320, 3, 200, 1),     // 8 : 5, one output row
+            (268, 20, 201, 15),   // 4 : 3, 201 outputs
+            (640, 480, 200, 150), // 16 : 5, four outputs a lane
+            (200, 150, 74, 56),   // 100 : 37, 32-bit row sums (f32 division)
+            (320, 240, 118, 89),  // 160 : 59
+            (384, 60, 142, 30),   // 192 : 71: in order a pair would saturate
+            (1920, 1080, 710, 400),
+            (257, 40, 130, 20),   // weights over 127: the pmaddwd kernel
+            (257, 257, 100, 100), // pairs over 128: the pmaddwd kernel
+        ],
+        41,
+    );
+}
+
+/// Exact halving (its own AVX2 kernel from 32 outputs on): widths around its 32-output blocks,
+/// one row, odd and even sizes, and 31 outputs (the other paths).
+#[test]
+fn halving_agrees() {
+    agree_on(
+        &[
+            (64, 2, 32, 1),
+            (66, 40, 33, 20),
+            (126, 10, 63, 5),
+            (128, 6, 64, 3),
+            (130, 30, 65, 15),
+            (640, 480, 320, 240),
+            (1920, 1080, 960, 540),
+            (62, 40, 31, 20),
+            (64, 41, 32, 20),
+        ],
+        43,
+    );
 }
 
 /// A source too large for 32-bit sums of the plain weights (6000x3000: the scalar path sums in

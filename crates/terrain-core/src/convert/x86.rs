@@ -6,7 +6,7 @@
 //! division only where `div_f32` proved it exact), so the bytes are the scalar path's. The AVX-512 dispatch level runs these kernels too (every AVX-512 CPU has AVX2): no
 //! AVX-512 code was added, as none of it could be run on the machine this was written on.
 
-use super::{HFirst, PixelFormat, horizontal_scalar, vertical_scalar};
+use super::{HFirst, PixelFormat, Ub, horizontal_scalar, vertical_scalar};
 use crate::frame::{GrayImage, GrayView};
 use std::arch::x86_64::*;
 
@@ -830,6 +830,128 @@ unsafe fn hfirst_row<const P: usize>(row: &[u8], out: &mut [u16], hf: &HFirst, o
     unsafe { hfirst_blocks::<P>(row, dw, hf, store) };
 }
 
+/// One source row reduced horizontally into `out` (`dw` sums) by the [`Ub::Eight`] tables:
+/// per block of 16 outputs (the last moved back to end at `dw`), the 16-byte windows of its two
+/// lanes (one 32-byte load when `DIRECT`), per pair a `pshufb` (none when `DIRECT`) and a
+/// `pmaddubsw`, the `P` products added as words, stored at the block's first output
+/// (`ub_bases[b][4]`), offset by `-32768` when `OFFSET`.
+///
+/// # Safety
+/// `hf` must hold the [`Ub::Eight`] tables (`ub_pairs == P`, `ub_direct` when `DIRECT`) of a
+/// resize from a source of `row.len()` columns to `out.len()` columns (`prepare`): every window
+/// inside `row`, `P` masks and weight vectors per block.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn ub_row8<const P: usize, const DIRECT: bool, const OFFSET: bool>(
+    row: &[u8],
+    out: &mut [u16],
+    hf: &HFirst,
+) {
+    let flip = _mm256_set1_epi16(i16::MIN);
+    let dst = out.as_mut_ptr();
+    let (mut masks, mut weights) = (hf.ub_masks.as_ptr(), hf.ub_weights.as_ptr());
+    let row = row.as_ptr();
+    for base in &hf.ub_bases {
+        // SAFETY: the windows, masks and weights are inside the row and the tables, outputs
+        // `base[4] .. base[4] + 16` inside `out` (the caller's guarantee).
+        unsafe {
+            let v = if DIRECT {
+                _mm256_loadu_si256(row.add(base[0] as usize).cast())
+            } else {
+                _mm256_inserti128_si256::<1>(
+                    _mm256_castsi128_si256(_mm_loadu_si128(row.add(base[0] as usize).cast())),
+                    _mm_loadu_si128(row.add(base[1] as usize).cast()),
+                )
+            };
+            let mut acc = _mm256_setzero_si256();
+            for p in 0..P {
+                let x = if DIRECT {
+                    v
+                } else {
+                    _mm256_shuffle_epi8(v, _mm256_loadu_si256(masks.add(32 * p).cast()))
+                };
+                let w = _mm256_loadu_si256(weights.add(32 * p).cast());
+                let s = _mm256_maddubs_epi16(x, w);
+                acc = if p == 0 { s } else { _mm256_add_epi16(acc, s) };
+            }
+            masks = masks.add(32 * P);
+            weights = weights.add(32 * P);
+            if OFFSET {
+                acc = _mm256_xor_si256(acc, flip);
+            }
+            _mm256_storeu_si256(dst.add(base[4] as usize).cast(), acc);
+        }
+    }
+}
+
+/// [`ub_row8`] by the [`Ub::Four`] tables: per block of 16 outputs, the windows of its four
+/// groups of 4 in the lanes of two vectors, one `pshufb` and one `pmaddubsw` each (the two
+/// pairs of an output in adjacent words), a `pmaddwd` by ones adding the pairs, packed, stored
+/// at the block's first output (`ub_bases[b][4]`), offset by `-32768` when `OFFSET`.
+///
+/// # Safety
+/// `hf` must hold the [`Ub::Four`] tables of a resize from a source of `row.len()` columns to
+/// `out.len()` columns (`prepare`): every window inside `row`, 2 masks and weight vectors per
+/// block.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn ub_row4<const OFFSET: bool>(row: &[u8], out: &mut [u16], hf: &HFirst) {
+    let flip = _mm256_set1_epi16(i16::MIN);
+    let dst = out.as_mut_ptr();
+    let (mut masks, mut weights) = (hf.ub_masks.as_ptr(), hf.ub_weights.as_ptr());
+    let row = row.as_ptr();
+    let ones = _mm256_set1_epi16(1);
+    for base in &hf.ub_bases {
+        // SAFETY: the windows, masks and weights are inside the row and the tables, outputs
+        // `base[4] .. base[4] + 16` inside `out` (the caller's guarantee).
+        unsafe {
+            let window = |a: u32, c: u32| {
+                _mm256_inserti128_si256::<1>(
+                    _mm256_castsi128_si256(_mm_loadu_si128(row.add(a as usize).cast())),
+                    _mm_loadu_si128(row.add(c as usize).cast()),
+                )
+            };
+            let sums = |v: __m256i, m: *const u8, w: *const i8| {
+                let x = _mm256_shuffle_epi8(v, _mm256_loadu_si256(m.cast()));
+                let s = _mm256_maddubs_epi16(x, _mm256_loadu_si256(w.cast()));
+                _mm256_madd_epi16(s, ones)
+            };
+            let a = sums(window(base[0], base[1]), masks, weights);
+            let c = sums(window(base[2], base[3]), masks.add(32), weights.add(32));
+            masks = masks.add(64);
+            weights = weights.add(64);
+            // [a0-3 c0-3 | a4-7 c4-7] to outputs 0-15 in order.
+            let mut q = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(a, c));
+            if OFFSET {
+                q = _mm256_xor_si256(q, flip);
+            }
+            _mm256_storeu_si256(dst.add(base[4] as usize).cast(), q);
+        }
+    }
+}
+
+/// [`hfirst_row`] by the [`Ub`] tables when there are some.
+///
+/// # Safety
+/// As for [`ub_row8`] and [`ub_row4`], by `hf.ub`.
+#[target_feature(enable = "avx2")]
+unsafe fn ub_row<const P: usize, const DIRECT: bool>(
+    row: &[u8],
+    out: &mut [u16],
+    hf: &HFirst,
+    offset: bool,
+) {
+    // SAFETY: the caller's guarantee.
+    unsafe {
+        match (hf.ub, offset) {
+            (Ub::Four, false) => ub_row4::<false>(row, out, hf),
+            (Ub::Four, true) => ub_row4::<true>(row, out, hf),
+            (_, false) => ub_row8::<P, DIRECT, false>(row, out, hf),
+            (_, true) => ub_row8::<P, DIRECT, true>(row, out, hf),
+        }
+    }
+}
+
 /// [`hfirst_blocks`] into `out` (`dw` sums) in 32 bits (`hf.wide`: row sums over 16 bits).
 ///
 /// # Safety
@@ -923,7 +1045,7 @@ unsafe fn vertical16<const N: usize>(
             let h = unsafe { _mm256_loadu_si256(r.add(at).cast()) };
             acc = _mm256_add_epi16(acc, _mm256_mullo_epi16(h, w));
         }
-        _mm256_srl_epi16(_mm256_mulhi_epu16(acc, m), k)
+        _mm256_srl_epi16(mulhi_epu16(acc, m), k)
     };
     let mut o = 0;
     while o < dw {
@@ -934,6 +1056,27 @@ unsafe fn vertical16<const N: usize>(
         unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(at).cast(), q) };
         o += 32;
     }
+}
+
+/// `_mm256_mulhi_epu16` as one `vpmulhuw`. The intrinsic is written as a widening multiply
+/// that LLVM matches back to `vpmulhuw`; on sums computed just before (as in [`vertical16`])
+/// it kept them widened instead: two zero-extensions, two multiplies, a pack and a permute per
+/// vector (rustc 1.95).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn mulhi_epu16(a: __m256i, b: __m256i) -> __m256i {
+    let r: __m256i;
+    // SAFETY: `vpmulhuw` on registers only (AVX2, enabled here); no memory, no flags.
+    unsafe {
+        std::arch::asm!(
+            "vpmulhuw {r}, {a}, {b}",
+            r = lateout(ymm_reg) r,
+            a = in(ymm_reg) a,
+            b = in(ymm_reg) b,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    r
 }
 
 /// The division of [`vertical32`]: `floor(n / d)` of 8 sums `n`, by an `f32` multiply (exact
@@ -995,6 +1138,50 @@ unsafe fn vertical32<const N: usize>(
     }
 }
 
+/// The area resize by exactly 2 on both axes (`src` is `2 dw x 2 dh`, `dw >= 32`): each output
+/// pixel is `(a + b + c + d + 2) >> 2` of its 2 x 2 source pixels, the rounding of
+/// `resize_area` (the weights are all equal). Per 32 outputs: four `pmaddubsw` by ones (the
+/// horizontal pair sums of both rows, 16 bits), two adds of the rows, the rounding, a shift, a
+/// pack and a store; the last block moved back to end at the row's end.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn resize_halve(src: GrayView<'_>, dst: &mut GrayImage) {
+    let dw = dst.width();
+    assert!(
+        dw >= 32 && src.width() == 2 * dw && src.height() == 2 * dst.height(),
+        "a halving: 2 dw x 2 dh to dw x dh, dw >= 32"
+    );
+    let (ones, two) = (_mm256_set1_epi8(1), _mm256_set1_epi16(2));
+    for (y, out) in dst.rows_mut().enumerate() {
+        let (r0, r1) = (src.row(2 * y).as_ptr(), src.row(2 * y + 1).as_ptr());
+        let mut o = 0;
+        while o < dw {
+            let at = o.min(dw - 32);
+            // SAFETY: source bytes `2 at .. 2 at + 64 <= 2 dw` of both rows, outputs
+            // `at .. at + 32 <= dw`.
+            unsafe {
+                let sums = |i: usize| {
+                    let a = _mm256_loadu_si256(r0.add(2 * at + 32 * i).cast());
+                    let b = _mm256_loadu_si256(r1.add(2 * at + 32 * i).cast());
+                    let s = _mm256_add_epi16(
+                        _mm256_maddubs_epi16(a, ones),
+                        _mm256_maddubs_epi16(b, ones),
+                    );
+                    _mm256_srli_epi16::<2>(_mm256_add_epi16(s, two))
+                };
+                let q = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(
+                    sums(0),
+                    sums(1),
+                ));
+                _mm256_storeu_si256(out.as_mut_ptr().add(at).cast(), q);
+            }
+            o += 32;
+        }
+    }
+}
+
 /// The horizontal-first area resize (see `HFirst`): source rows reduced horizontally into the
 /// ring as the output rows need them, then per output row its source rows' sums weighted,
 /// added (16 or 32 bits), divided, 16 outputs at a time (the last 16 moved back to end at the
@@ -1037,12 +1224,26 @@ pub(super) unsafe fn resize_hfirst(
         // Unused: `ok` with neither means the 16-bit mode.
         (None, None) => Div32::F32(_mm256_setzero_ps()),
     };
-    let horizontal = match hf.pairs {
-        1 => hfirst_row::<1>,
-        2 => hfirst_row::<2>,
-        3 => hfirst_row::<3>,
-        _ => hfirst_row::<4>,
+    let ub_blocks = hf.ub_bases.len() == hf.bases.len();
+    let horizontal: unsafe fn(&[u8], &mut [u16], &HFirst, bool) = match (hf.ub, hf.ub_pairs) {
+        (Ub::Four, _) if ub_blocks && hf.ub_masks.len() == hf.bases.len() * 64 => {
+            ub_row::<2, false>
+        }
+        (Ub::Eight, p @ (1 | 2)) if ub_blocks && hf.ub_masks.len() == hf.bases.len() * p * 32 => {
+            match (p, hf.ub_direct) {
+                (1, true) => ub_row::<1, true>,
+                (1, false) => ub_row::<1, false>,
+                _ => ub_row::<2, false>,
+            }
+        }
+        _ => match hf.pairs {
+            1 => hfirst_row::<1>,
+            2 => hfirst_row::<2>,
+            3 => hfirst_row::<3>,
+            _ => hfirst_row::<4>,
+        },
     };
+    assert_eq!(hf.ub_weights.len(), hf.ub_masks.len());
     let mut next = 0;
     for (out, &(y0, wa, wb)) in dst.rows_mut().zip(y_span) {
         let wts = &hf.y_weights[wa..wb];

@@ -6,12 +6,15 @@
 //!
 //! The interval test `p - lo <= span` (wrapping) is one `vsub` and one `vcle` per 16 pixels;
 //! a 64-pixel bitmask word is four such masks folded by `vpadd` over bit weights (the NEON
-//! form of a byte movemask), bit `i` for pixel `i`.
+//! form of a byte movemask), bit `i` for pixel `i`. The label painter ([`paint_band`]) goes the
+//! other way: a bitmask word broadcast and `vtst`ed against the lane bits gives the lanes of a
+//! label row, eight pixels per pair of stores.
 
 use super::{scalar, tail_mask, words_for};
 use crate::frame::GrayView;
 use crate::ground::IntensitySet;
 use std::arch::aarch64::*;
+use std::mem::MaybeUninit;
 use std::ops::Range;
 
 /// Rows are summed in blocks short enough for 32-bit lanes of squares not to overflow: a lane
@@ -89,6 +92,19 @@ pub(super) fn count_and_bits_rows(
 ) {
     // SAFETY: every aarch64 CPU has NEON.
     unsafe { count_and_bits_rows_neon(view, rows, count_set, bits_set, words, out) }
+}
+
+/// `super::Kernels::paint_band` at the NEON level (see [`paint_band_neon`]).
+#[inline]
+pub(super) fn paint_band(
+    dst: &mut Vec<u32>,
+    width: usize,
+    top: &[u64],
+    bottom: Option<&[u64]>,
+    segs: &[(u32, u32, u32)],
+) {
+    // SAFETY: every aarch64 CPU has NEON.
+    unsafe { paint_band_neon(dst, width, top, bottom, segs) }
 }
 
 /// The 16 bytes of `c`.
@@ -382,6 +398,141 @@ fn count_and_bits_rows_neon(
     }
 }
 
+/// The 32 bits of the row bitmask `bits` from column `x` on (0 past its end).
+#[inline(always)]
+fn bits32(bits: &[u64], x: usize) -> u32 {
+    let (k, s) = (x / 64, x % 64);
+    let lo = bits.get(k).copied().unwrap_or(0) >> s;
+    let hi = match s {
+        0..=32 => 0,
+        _ => bits.get(k + 1).copied().unwrap_or(0) << (64 - s),
+    };
+    (lo | hi) as u32
+}
+
+/// Eight lanes of `label` (broadcast) or 0, as two vectors: lane `i` is `label` where bit `i`
+/// of `b` is set (`sel` holds the lane bits 1, 2, 4, 8).
+#[inline]
+#[target_feature(enable = "neon")]
+fn lanes8(b: u32, sel: uint32x4_t, label: uint32x4_t) -> [uint32x4_t; 2] {
+    [
+        vandq_u32(vtstq_u32(vdupq_n_u32(b), sel), label),
+        vandq_u32(vtstq_u32(vdupq_n_u32(b >> 4), sel), label),
+    ]
+}
+
+/// Writes the eight lanes `v` at columns `c..c + 8` of `row` when they are all inside it
+/// (else nothing).
+#[inline]
+#[target_feature(enable = "neon")]
+fn put8(row: &mut [MaybeUninit<u32>], c: usize, v: [uint32x4_t; 2]) {
+    if let Some(d) = row.get_mut(c..c + 8) {
+        let p = d.as_mut_ptr().cast::<u32>();
+        // SAFETY: `d` is 8 writable `u32` slots (`MaybeUninit<u32>` has `u32`'s layout), so
+        // the stores at `p` and `p + 4` write 4 each inside it.
+        unsafe {
+            vst1q_u32(p, v[0]);
+            vst1q_u32(p.add(4), v[1]);
+        }
+    }
+}
+
+/// Fills columns `from..to` of `row` with zeros (nothing when the range is not inside it).
+#[inline]
+fn zeros(row: &mut [MaybeUninit<u32>], from: usize, to: usize) {
+    if let Some(d) = row.get_mut(from..to) {
+        d.fill(MaybeUninit::new(0));
+    }
+}
+
+/// `super::Kernels::paint_band` eight pixels per pair of stores, both rows of a segment in
+/// one pass, into the spare capacity of `dst` (no zeroing pass first), in the AVX2 kernel's
+/// order: each segment is painted from its first column in blocks of eight of both rows, the
+/// lanes from the segment's end on masked to 0 (a later segment paints over them: the
+/// segments come left to right), whole blocks of 32 inside a long segment, under eight
+/// columns from the row's end pixel by pixel; the columns no block reached are filled with
+/// zeros. A lane is the label where `vtst` finds its bit of the broadcast bitmask word.
+#[target_feature(enable = "neon")]
+fn paint_band_neon(
+    dst: &mut Vec<u32>,
+    width: usize,
+    top: &[u64],
+    bottom: Option<&[u64]>,
+    segs: &[(u32, u32, u32)],
+) {
+    let start = dst.len();
+    let n = if bottom.is_some() { 2 * width } else { width };
+    dst.reserve(n);
+    let Some(band) = dst.spare_capacity_mut().get_mut(..n) else {
+        return;
+    };
+    let (top_row, bottom_row) = band.split_at_mut(width);
+    // A missing bottom row has no bits and no pixels: nothing is written to it.
+    let bottom = bottom.unwrap_or(&[]);
+    let sel = vcombine_u32(vcreate_u32(0x2_0000_0001), vcreate_u32(0x8_0000_0004));
+    // Columns `..done` of both rows are written; every write below starts at or before
+    // `done`, so the written columns stay one prefix of the row.
+    let mut done = 0;
+    let mut x = 0;
+    for &(x0, x1, label) in segs {
+        let (x0, x1) = ((x0 as usize).max(x), (x1 as usize).min(width));
+        if x0 >= x1 {
+            continue;
+        }
+        // A short gap before the segment is painted with it, its bits masked off; a long one
+        // is zeros. (`x0 - c < 32` from here on.)
+        let mut c = x0.min(done);
+        if x0 >= done + 32 {
+            zeros(top_row, done, x0);
+            zeros(bottom_row, done, x0);
+            c = x0;
+        }
+        let from = |bits: &[u64], c: usize| bits32(bits, c) & (u32::MAX << x0.saturating_sub(c));
+        let v = vdupq_n_u32(label);
+        // Whole blocks of 32 columns inside the segment.
+        while c + 32 <= x1 {
+            let (bt, bb) = (from(top, c), from(bottom, c));
+            for i in 0..4 {
+                put8(top_row, c + 8 * i, lanes8(bt >> (8 * i), sel, v));
+                put8(bottom_row, c + 8 * i, lanes8(bb >> (8 * i), sel, v));
+            }
+            c += 32;
+        }
+        // Blocks of eight up to the segment's end, the lanes past it 0.
+        while c < x1 && c + 8 <= width {
+            let keep = if x1 - c >= 32 {
+                u32::MAX
+            } else {
+                (1u32 << (x1 - c)) - 1
+            };
+            put8(top_row, c, lanes8(from(top, c) & keep, sel, v));
+            put8(bottom_row, c, lanes8(from(bottom, c) & keep, sel, v));
+            c += 8;
+        }
+        if c < x1 {
+            let (tt, tb) = (from(top, c), from(bottom, c));
+            for i in 0..x1 - c {
+                if let Some(p) = top_row.get_mut(c + i) {
+                    p.write(label & 0u32.wrapping_sub((tt >> i) & 1));
+                }
+                if let Some(p) = bottom_row.get_mut(c + i) {
+                    p.write(label & 0u32.wrapping_sub((tb >> i) & 1));
+                }
+            }
+        }
+        done = done.max(c.max(x1));
+        x = x1;
+    }
+    zeros(top_row, done, width);
+    zeros(bottom_row, done, width);
+    // SAFETY: `n <= dst.capacity() - start` (reserved above), and every column `..width` of
+    // each of the band's rows (`..n` of the spare capacity) was written: the writes cover
+    // `..done` with no hole (each segment's start the gap was zeroed or `done`), every block
+    // and the tail end at most at `width` (so no write was dropped), and the zeros cover
+    // `done..width`.
+    unsafe { dst.set_len(start + n) };
+}
+
 #[cfg(test)]
 mod tests {
     //! The NEON kernels against the scalar ones, called directly (the level's tests in
@@ -520,6 +671,66 @@ mod tests {
                         scalar::masked_sum(pixels, bits),
                         "len {len} bits {bits:#x}"
                     );
+                }
+            }
+        }
+    }
+
+    /// The painter against the scalar one on widths 0 to 70 and around the blocks of 8 and 32
+    /// and the words: all-ones, empty and random bitmasks (also cut short), one segment over
+    /// the whole row, touching segments, gaps of every length up to past 32, segments past the
+    /// row, labels 1 and `u32::MAX`; appended after a row that stays, over stale capacity.
+    #[test]
+    fn paint_band_matches_scalar() {
+        let mut widths: Vec<usize> = (0..=70).collect();
+        widths.extend([95, 96, 97, 127, 128, 129, 257, 1000]);
+        for &w in &widths {
+            let nw = words_for(w);
+            let random: Vec<u64> = bytes(8 * nw, w as u64, &[0, 255])
+                .chunks_exact(8)
+                .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            let masks = [
+                vec![u64::MAX; nw],
+                vec![0; nw],
+                random.clone(),
+                random[..nw / 2].to_vec(),
+            ];
+            let w32 = w as u32;
+            let mut seg_sets: Vec<Vec<(u32, u32, u32)>> = vec![
+                vec![],
+                vec![(0, w32, u32::MAX)],
+                vec![(0, w32 + 100, 1)],
+                (0..w32).map(|x| (x, x + 1, x + 1)).collect(),
+            ];
+            for gap in [1u32, 7, 8, 9, 31, 32, 33, 40] {
+                for len in [1u32, 5, 8, 13, 32, 33, 70] {
+                    let mut segs = Vec::new();
+                    let mut x = gap / 2;
+                    while x < w32 + 10 {
+                        segs.push((x, x + len, x.wrapping_mul(2_654_435_761) | 1));
+                        x += len + gap;
+                    }
+                    seg_sets.push(segs);
+                }
+            }
+            for (mi, top) in masks.iter().enumerate() {
+                let bottom = &masks[(mi + 2) % masks.len()];
+                for (si, segs) in seg_sets.iter().enumerate() {
+                    let at = format!("w {w} mask {mi} segs {si}");
+                    let mut want = vec![3u32; 2];
+                    scalar::paint_band(&mut want, w, top, Some(bottom), segs);
+                    let mut got = vec![5u32; 2 + 2 * w + 9];
+                    got.truncate(2);
+                    got.iter_mut().for_each(|p| *p = 3);
+                    super::paint_band(&mut got, w, top, Some(bottom), segs);
+                    assert_eq!(got, want, "{at}");
+                    let mut want = Vec::new();
+                    scalar::paint_band(&mut want, w, top, None, segs);
+                    let mut got = vec![5u32; w + 1];
+                    got.clear();
+                    super::paint_band(&mut got, w, top, None, segs);
+                    assert_eq!(got, want, "{at} one row");
                 }
             }
         }
