@@ -15,16 +15,24 @@
 //! (a camera's new frame, or a call between other work) the blocks' descending order leaves the
 //! hardware prefetchers behind and every block would wait for memory.
 //!
-//! [`prefetch_pages`] asks for one line of every 4 KiB page of a frame before it is read: when
-//! the frame comes from memory after other work (OpenCV between two calls, say), its page
-//! translations are gone from the TLBs too (and their page-table lines from the caches; in a
-//! virtual machine each miss is a two-level walk). The signature and the scan would meet them
-//! one page at a time, every 64 lines, each walk stalling the lines behind it; asked for at
-//! once, the walks overlap. Interleaved in one process, 64 MiB written before each call:
-//! 1280x720 and 1920x1080 5-12 % faster; with the frame in the caches within 3 %.
+//! [`ground_signature_walking`] asks for one line of every 4 KiB page of a frame before the
+//! pass reads it: when the frame comes from memory after other work (OpenCV between two calls,
+//! say), its page translations are gone from the TLBs too (and their page-table lines from the
+//! caches; in a virtual machine each miss is a two-level walk). The signature and the scan
+//! would meet them one page at a time, every 64 lines, each walk stalling the lines behind it;
+//! asked for ahead, the walks overlap. The ground window's pages are asked for first, all at
+//! once; the pages above it are asked for a few at a time between the window's rows, so that
+//! their walks overlap the signature's reads of the window (the signature waits for memory,
+//! and a burst of every page's prefetch first kept the core waiting for the walks instead).
+//! Interleaved in one process, 64 MiB written before each call, 1280x720 and 1920x1080: the
+//! burst alone (round 5) was 5-12 % faster than no page prefetch, and the split is 2.5-5 %
+//! faster than the burst (in nine runs of ten; 0.5 % in the other); with the frames in L3
+//! (their translations are not all in the TLBs: eight 1080p frames are 4,000 pages) 0-5 %
+//! faster.
 
+use crate::error::Result;
 use crate::frame::GrayView;
-use crate::ground::IntensitySet;
+use crate::ground::{GroundParams, GroundSignature, IntensitySet, signature_from_sums};
 use crate::horizon::Horizon;
 use crate::regions::{RegionScratch, RowRuns, runs_from_bits};
 use crate::simd::{Kernels, words_for};
@@ -144,20 +152,87 @@ fn prefetch_lead(width: usize, height: usize, block: usize) -> usize {
 /// Bytes of a page: the unit of a TLB entry (x86-64's small pages).
 const PAGE_BYTES: usize = 4096;
 
-/// Prefetches one line of every page the rows of `view` lie on, bottom row first (the order
-/// [`crate::pipeline::Pipeline::process`] reads them in): every page's translation is looked
-/// up at once, instead of one page at a time as the ground signature and [`scan_ground`]
-/// reach it. A hint: it reads nothing and cannot fault.
-pub(crate) fn prefetch_pages(view: GrayView<'_>) {
-    let (w, h, stride) = (view.width(), view.height(), view.stride());
-    let len = (h.saturating_sub(1) * stride + w).min(view.as_bytes().len());
-    let bytes = &view.as_bytes()[..len];
-    for offset in page_offsets(bytes.as_ptr() as usize, len) {
-        prefetch_line(bytes.as_ptr().wrapping_add(offset));
+/// The ground signature of `view` over the window of `params`, as
+/// [`crate::ground::ground_signature_with`] computes it (the same sums of the same rows), while
+/// it asks for one line of every page the rows of `view` lie on ([`PagePlan`]): the window's
+/// pages before its first row, the pages above it (bottom-up, the order
+/// [`crate::pipeline::Pipeline::process`] reads them in) a few between each two rows of the
+/// window. Errors as the signature does.
+pub(crate) fn ground_signature_walking(
+    view: GrayView<'_>,
+    params: &GroundParams,
+    kernels: Kernels,
+) -> Result<GroundSignature> {
+    let rows = params.rows_for(view.height())?;
+    let bytes = view.as_bytes();
+    let plan = PagePlan::new(view, rows);
+    let ask = |offset: usize| prefetch_line(bytes.as_ptr().wrapping_add(offset));
+    plan.window().for_each(ask);
+    let mut above = plan.above();
+    let (mut sum, mut sum_sq) = (0u64, 0u64);
+    for y in view.height() - rows..view.height() {
+        above.by_ref().take(plan.per_row).for_each(ask);
+        let (s, q) = kernels.sums(view.row(y));
+        sum += s;
+        sum_sq += q;
+    }
+    // Nothing is left (`per_row` covers every page above the window): a guard only.
+    above.for_each(ask);
+    Ok(signature_from_sums(
+        (rows * view.width()) as u64,
+        sum,
+        sum_sq,
+    ))
+}
+
+/// Which pages [`ground_signature_walking`] asks for and when, as offsets into the view's
+/// bytes: the bytes of the frame (from its first pixel to its last) split where the ground
+/// window's first row starts.
+#[derive(Debug, Clone, Copy)]
+struct PagePlan {
+    base: usize,
+    /// Offset of the window's first row.
+    split: usize,
+    /// Bytes from the first pixel to the last.
+    len: usize,
+    /// Pages above the window to ask for before each row of the window.
+    per_row: usize,
+}
+
+impl PagePlan {
+    /// The plan for `view` with a ground window of its bottom `rows` rows (`1..=height`).
+    fn new(view: GrayView<'_>, rows: usize) -> PagePlan {
+        let (w, h, stride) = (view.width(), view.height(), view.stride());
+        let bytes = view.as_bytes();
+        let len = (h.saturating_sub(1) * stride + w).min(bytes.len());
+        let split = (h.saturating_sub(rows) * stride).min(len);
+        // `split` bytes overlap at most `split / PAGE_BYTES + 2` pages.
+        let pages_above = if split == 0 {
+            0
+        } else {
+            split / PAGE_BYTES + 2
+        };
+        PagePlan {
+            base: bytes.as_ptr() as usize,
+            split,
+            len,
+            per_row: pages_above.div_ceil(rows.max(1)),
+        }
+    }
+
+    /// The window's pages, the last first.
+    fn window(&self) -> impl Iterator<Item = usize> + use<> {
+        let split = self.split;
+        page_offsets(self.base + split, self.len - split).map(move |o| split + o)
+    }
+
+    /// The pages above the window, the last (lowest row) first.
+    fn above(&self) -> impl Iterator<Item = usize> + use<> {
+        page_offsets(self.base, self.split)
     }
 }
 
-/// The offsets [`prefetch_pages`] asks for in `len` bytes at address `base`, the last first:
+/// The offsets of one line per page of `len` bytes at address `base`, the last first:
 /// the start of every [`PAGE_BYTES`] page they overlap (the first page at `base` itself), so
 /// one per page, pages between rows of a padded frame included.
 fn page_offsets(base: usize, len: usize) -> impl Iterator<Item = usize> {
@@ -210,10 +285,12 @@ fn block_rows(width: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::{
-        LEAD_BYTES, PAGE_BYTES, PREFETCH_PIXELS, block_rows, page_offsets, prefetch_lead,
-        prefetch_pages,
+        LEAD_BYTES, PAGE_BYTES, PREFETCH_PIXELS, PagePlan, block_rows, ground_signature_walking,
+        page_offsets, prefetch_lead,
     };
     use crate::frame::GrayView;
+    use crate::ground::{GroundParams, GroundWindow, ground_signature_with};
+    use crate::simd::{Dispatch, Kernels};
     use std::collections::BTreeSet;
 
     #[test]
@@ -245,14 +322,87 @@ mod tests {
         }
     }
 
+    /// Views of every shape the plan must handle: packed and padded, one row or one column,
+    /// sub-views whose bytes start and end inside pages, frames of many pages.
+    fn views(data: &[u8]) -> Vec<GrayView<'_>> {
+        let mut v = Vec::new();
+        for (w, h, stride) in [
+            (1, 1, 1),
+            (5000, 3, 5000),
+            (64, 200, 70),
+            (100, 9, 1000),
+            (1280, 720, 1280),
+            (640, 480, 4096),
+            (333, 1000, 4097),
+        ] {
+            let view = GrayView::new(&data[..(h - 1) * stride + w], w, h, stride).unwrap();
+            v.push(view);
+            v.push(view.sub_view(0, h - 1, w, 1).unwrap());
+            if w > 3 && h > 2 {
+                v.push(view.sub_view(3, 1, w - 3, h - 2).unwrap());
+            }
+        }
+        v
+    }
+
     #[test]
-    fn prefetch_pages_takes_any_view() {
-        // A hint only: every size and stride, packed or not, and sub-views, run through.
-        let data = vec![7u8; 5000 * 3];
-        for (w, h, stride) in [(1, 1, 1), (5000, 3, 5000), (64, 200, 70), (100, 9, 1000)] {
-            let view = GrayView::new(&data, w, h, stride).unwrap();
-            prefetch_pages(view);
-            prefetch_pages(view.sub_view(0, h - 1, w, 1).unwrap());
+    fn the_walking_signature_is_the_signature() {
+        let data: Vec<u8> = (0..5_000_000u64)
+            .map(|i| (i.wrapping_mul(0x9E37_79B9) >> 13) as u8)
+            .collect();
+        for view in views(&data) {
+            let h = view.height();
+            let windows = [
+                GroundWindow::BottomPart { divisor: 1 },
+                GroundWindow::BottomPart { divisor: 6 },
+                GroundWindow::BottomPart { divisor: 10_000 },
+                GroundWindow::BottomRows(1),
+                GroundWindow::BottomRows(h),
+                GroundWindow::BottomRows(h + 1),
+                GroundWindow::BottomRows(0),
+            ];
+            for window in windows {
+                let params = GroundParams { window };
+                for level in Dispatch::available() {
+                    let k = Kernels::new(level).unwrap();
+                    let walking = ground_signature_walking(view, &params, k);
+                    let plain = ground_signature_with(view, &params, k);
+                    assert_eq!(walking.is_ok(), plain.is_ok(), "{window:?}");
+                    if let (Ok(a), Ok(b)) = (walking, plain) {
+                        assert_eq!(a, b, "{}x{h} {window:?} {level:?}", view.width());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_plan_asks_for_every_page_by_the_windows_last_row() {
+        let data = vec![7u8; 5_000_000];
+        for view in views(&data) {
+            let h = view.height();
+            for rows in [1, (h / 6).max(1), h.div_ceil(2), h] {
+                let plan = PagePlan::new(view, rows);
+                let base = view.as_bytes().as_ptr() as usize;
+                let window: Vec<usize> = plan.window().collect();
+                let above: Vec<usize> = plan.above().collect();
+                let page = |o: &usize| (base + o) / PAGE_BYTES;
+                // Each part one offset per page, the last page first, inside the frame's bytes.
+                for part in [&window, &above] {
+                    assert!(part.windows(2).all(|p| page(&p[0]) > page(&p[1])));
+                    assert!(part.iter().all(|&o| o < plan.len));
+                }
+                assert!(window.iter().all(|&o| o >= plan.split));
+                assert!(above.iter().all(|&o| o < plan.split));
+                // Together every page of the frame, from its first pixel to its last.
+                let asked: BTreeSet<usize> = window.iter().chain(&above).map(page).collect();
+                let wanted: BTreeSet<usize> =
+                    (base / PAGE_BYTES..=(base + plan.len - 1) / PAGE_BYTES).collect();
+                assert_eq!(asked, wanted, "{}x{h}, {rows} rows", view.width());
+                // All of the pages above are asked for before the window's last row.
+                assert!(above.len() <= plan.per_row * rows, "{}x{h}", view.width());
+                assert_eq!(plan.split, (h - rows) * view.stride());
+            }
         }
     }
 

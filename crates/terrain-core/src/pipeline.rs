@@ -13,7 +13,7 @@ use crate::camera::CameraModel;
 use crate::denoise::{Denoise, DenoiseParams, denoise_dispatch};
 use crate::error::Result;
 use crate::frame::{GrayImage, GrayView, LabelImage};
-use crate::fused::{prefetch_pages, scan_ground};
+use crate::fused::{ground_signature_walking, scan_ground};
 use crate::ground::{GroundParams, GroundSignature, ground_signature_with};
 use crate::horizon::{Horizon, HorizonParams};
 use crate::landmarks::{LANDMARK, LandmarkParams, landmark_display_with};
@@ -207,12 +207,12 @@ impl Pipeline {
             *self.spare_mask.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(mask);
         }
         let (w, h) = (view.width(), view.height());
-        // The frame's page translations, all at once, before the signature and the scan
-        // meet them one page at a time (a frame from memory has lost them: `fused.rs`).
-        prefetch_pages(view);
         let kernels = Kernels::new(self.dispatch)?;
         let p = &self.params;
-        let mut signature = ground_signature_with(view, &p.ground, kernels)?;
+        // The signature asks for the frame's page translations ahead, before the signature and
+        // the scan meet them one page at a time (a frame from memory has lost them:
+        // `fused.rs`).
+        let mut signature = ground_signature_walking(view, &p.ground, kernels)?;
         let filter = p.denoise.filter_for(view, &signature, &p.ground)?;
         if p.denoise.filter != Denoise::Off {
             // Sized by the first frame, so that the first noisy frame allocates nothing.
