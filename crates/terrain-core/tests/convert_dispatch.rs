@@ -260,53 +260,27 @@ fn every_resize_path_agrees() {
 /// padded rows; every level equals the scalar path, which equals the reference.
 #[test]
 fn horizontal_first_modes_agree() {
-    let mut rng = reference::Prng(31);
-    for &(w, h, dw, dh) in &[
-        (320, 240, 200, 150), // 16-bit sums, 2 pairs, 3 rows per output row
-        (640, 480, 200, 150), // 16-bit, 2 pairs, 4 rows
-        (340, 100, 100, 50),  // 16-bit, 3 pairs
-        (64, 48, 32, 24),     // 16-bit, exact halving
-        (16, 1, 32, 1),       // narrowest source, one row, enlarging
-        (16, 9, 33, 40),      // 33 outputs: the last block moved back
-        (200, 150, 74, 56),   // 32-bit sums, f32 division
-        (97, 50, 300, 170),   // enlarging, f32 division
-        (257, 257, 100, 100), // 32-bit sums, multiply-shift division
-        (257, 301, 100, 100), // multiply-shift, up to 5 rows per output row
-        (640, 480, 237, 178), // 32-bit row sums (over 16 bits), multiply-shift division
-        (600, 40, 259, 20),   // 32-bit row sums, f32 division
-        (120, 400, 110, 100), // 4 source rows per output row and a mild width ratio
-        (120, 401, 110, 100), // just over 4: the other paths
-        (15, 40, 32, 20),     // a source narrower than 16: the other paths
-        (64, 40, 31, 20),     // an output narrower than 32: the other paths
-    ] {
-        let pad = rng.below(9) as usize;
-        let stride = w + pad;
-        let frames = [
-            (0..stride * h).map(|_| rng.byte()).collect::<Vec<u8>>(),
-            vec![255u8; stride * h],
-            vec![0u8; stride * h],
-        ];
-        for data in &frames {
-            let view = GrayView::new(data, w, h, stride).unwrap();
-            let mut want = GrayImage::new(dw, dh).unwrap();
-            let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
-            resize_area_with(view, &mut want, &mut scalar).unwrap();
-            if w * h * dw * dh <= 3_000_000 {
-                let reference =
-                    reference::resize_area(&reference::unpack(data, w, h, stride), dw, dh);
-                assert_eq!(img_of(&want), reference, "{w}x{h} -> {dw}x{dh}");
-            }
-            for level in levels() {
-                let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
-                let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
-                // Twice with the same scratch: the ring of row sums is reused.
-                for _ in 0..2 {
-                    resize_area_with(view, &mut dst, &mut scratch).unwrap();
-                    assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}");
-                }
-            }
-        }
-    }
+    agree_on(
+        &[
+            (320, 240, 200, 150), // 16-bit sums, 2 pairs, 3 rows per output row
+            (640, 480, 200, 150), // 16-bit, 2 pairs, 4 rows
+            (340, 100, 100, 50),  // 16-bit, 3 pairs
+            (64, 48, 32, 24),     // exact halving: the halving kernel
+            (16, 1, 32, 1),       // narrowest source, one row, enlarging
+            (16, 9, 33, 40),      // 33 outputs: the last block moved back
+            (200, 150, 74, 56),   // 32-bit sums, f32 division
+            (97, 50, 300, 170),   // enlarging, f32 division
+            (257, 257, 100, 100), // 32-bit sums, multiply-shift division
+            (257, 301, 100, 100), // multiply-shift, up to 5 rows per output row
+            (640, 480, 237, 178), // 32-bit row sums (over 16 bits), multiply-shift division
+            (600, 40, 259, 20),   // 32-bit row sums, f32 division
+            (120, 400, 110, 100), // 4 source rows per output row and a mild width ratio
+            (120, 401, 110, 100), // just over 4: the other paths
+            (15, 40, 32, 20),     // a source narrower than 16: the other paths
+            (64, 40, 31, 20),     // an output narrower than 32: the other paths
+        ],
+        31,
+    );
 }
 
 /// Every level against the scalar path (and the scalar path against the reference when the
