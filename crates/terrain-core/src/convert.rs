@@ -63,6 +63,15 @@ pub enum PixelFormat {
 }
 
 impl PixelFormat {
+    /// Every format, in declaration order.
+    pub const ALL: [PixelFormat; 5] = [
+        PixelFormat::Rgb8,
+        PixelFormat::Bgr8,
+        PixelFormat::Rgba8,
+        PixelFormat::Bgra8,
+        PixelFormat::Yuyv,
+    ];
+
     /// Bytes per pixel (2 for YUYV, averaged over a pixel pair).
     pub fn bytes_per_pixel(self) -> usize {
         match self {

@@ -12,13 +12,7 @@ use terrain_core::convert::{
 use terrain_core::frame::{GrayImage, GrayView};
 use terrain_core::simd::Dispatch;
 
-const FORMATS: [PixelFormat; 5] = [
-    PixelFormat::Rgb8,
-    PixelFormat::Bgr8,
-    PixelFormat::Rgba8,
-    PixelFormat::Bgra8,
-    PixelFormat::Yuyv,
-];
+const FORMATS: [PixelFormat; 5] = PixelFormat::ALL;
 
 /// Every level this CPU runs, and `Auto`.
 fn levels() -> Vec<Dispatch> {
@@ -66,6 +60,25 @@ fn colour_source(len: usize, kind: u8, seed: u64) -> Vec<u8> {
             _ => rng.byte(),
         })
         .collect()
+}
+
+/// Every level resizes `view` to `dw x dh` as the forced scalar path does.
+fn every_level_resizes_as_scalar(
+    view: GrayView<'_>,
+    dw: usize,
+    dh: usize,
+) -> Result<(), TestCaseError> {
+    let mut want = GrayImage::new(dw, dh).unwrap();
+    let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+    resize_area_with(view, &mut want, &mut scalar).unwrap();
+    for level in levels() {
+        let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+        let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+        resize_area_with(view, &mut dst, &mut scratch).unwrap();
+        let (w, h) = (view.width(), view.height());
+        prop_assert_eq!(&dst, &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
+    }
+    Ok(())
 }
 
 proptest! {
@@ -126,15 +139,7 @@ proptest! {
             reference::make_frame(w, h, stride, Style::Noise, seed)
         };
         let view = GrayView::new(&data, w, h, stride).unwrap();
-        let mut want = GrayImage::new(dw, dh).unwrap();
-        let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
-        resize_area_with(view, &mut want, &mut scalar).unwrap();
-        for level in levels() {
-            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
-            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
-            resize_area_with(view, &mut dst, &mut scratch).unwrap();
-            prop_assert_eq!(&dst, &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
-        }
+        every_level_resizes_as_scalar(view, dw, dh)?;
     }
 
     /// Larger frames (the naive reference is too slow there): every level equals the forced
@@ -147,15 +152,7 @@ proptest! {
         let stride = w + pad;
         let data = reference::make_frame(w, h, stride, style, seed);
         let view = GrayView::new(&data, w, h, stride).unwrap();
-        let mut want = GrayImage::new(dw, dh).unwrap();
-        let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
-        resize_area_with(view, &mut want, &mut scalar).unwrap();
-        for level in levels() {
-            let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
-            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
-            resize_area_with(view, &mut dst, &mut scratch).unwrap();
-            prop_assert_eq!(&dst, &want, "{}x{} -> {}x{} at {}", w, h, dw, dh, level);
-        }
+        every_level_resizes_as_scalar(view, dw, dh)?;
     }
 }
 

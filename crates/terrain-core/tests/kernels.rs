@@ -21,13 +21,7 @@ use terrain_core::regions::{
     grow_regions, label_components,
 };
 
-const FORMATS: [PixelFormat; 5] = [
-    PixelFormat::Rgb8,
-    PixelFormat::Bgr8,
-    PixelFormat::Rgba8,
-    PixelFormat::Bgra8,
-    PixelFormat::Yuyv,
-];
+const FORMATS: [PixelFormat; 5] = PixelFormat::ALL;
 
 fn style() -> impl Strategy<Value = Style> {
     prop_oneof![

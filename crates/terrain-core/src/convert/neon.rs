@@ -149,13 +149,7 @@ mod tests {
     use crate::simd::Dispatch;
     use crate::simd::tests::noise;
 
-    const FORMATS: [PixelFormat; 5] = [
-        PixelFormat::Rgb8,
-        PixelFormat::Bgr8,
-        PixelFormat::Rgba8,
-        PixelFormat::Bgra8,
-        PixelFormat::Yuyv,
-    ];
+    const FORMATS: [PixelFormat; 5] = PixelFormat::ALL;
 
     fn widths() -> Vec<usize> {
         let mut v: Vec<usize> = (0..=70).collect();
