@@ -250,7 +250,7 @@ fn every_resize_path_agrees() {
 }
 
 /// Sizes that take each mode of the AVX2 horizontal-first path (the plans are asserted in
-/// `convert.rs`'s unit tests): 16-bit sums with 1, 2 and 3 word pairs per output, `f32` and
+/// `convert/resize.rs`'s unit tests): 16-bit sums with 1, 2 and 3 word pairs per output, `f32` and
 /// multiply-shift divisions of 32-bit sums, of 16-bit and of 32-bit row sums; with the edges of its blocks (sources of 16
 /// columns, outputs of 32 and 33 columns, one row, up to 5 source rows per output row) and of
 /// the neighbouring sizes that fall back to the other paths. Random, all-255 and all-0 frames,
@@ -316,7 +316,7 @@ fn agree_on(cases: &[(usize, usize, usize, usize)], seed: u64) {
 }
 
 /// Sizes that take each `pmaddubsw` kernel of the horizontal-first path (the plans and their
-/// tables are checked in `convert.rs`'s unit tests, `byte_weight_plans`): 8 outputs a lane with
+/// tables are checked in `convert/resize.rs`'s unit tests, `byte_weight_plans`): 8 outputs a lane with
 /// one pair (a 32-byte load and no shuffle on halved columns, shuffled at 3 : 2 and when
 /// enlarging) and two pairs (8 : 5), 4 outputs a lane (16 : 5, 100 : 37, taps paired largest
 /// with smallest at 192 : 71); periods that do not divide the width (100 or 201 outputs, the
