@@ -197,8 +197,8 @@ impl IntensitySet {
 
     /// The grey levels `p` with `above(p) && below(p)`, where `above` is monotone (false, then
     /// true from some level on) and `below` is monotone the other way (true, then false), such
-    /// as `a < p` and `p < b`: the same set as [`IntensitySet::interval`] of the conjunction,
-    /// found by two binary searches (16 evaluations instead of up to 512).
+    /// as `a < p` and `p < b`: the same set as the test helper `IntensitySet::interval` of the
+    /// conjunction, found by two binary searches (16 evaluations instead of up to 512).
     pub(crate) fn between(above: impl Fn(f64) -> bool, below: impl Fn(f64) -> bool) -> Self {
         // The first level in 0..=256 where `above` holds (256: none).
         let (mut a, mut b) = (0u16, 256u16);
