@@ -58,16 +58,24 @@ SAFE_POSE_DURATION_S = 2.0
 class MotorLike(Protocol):
     """What the driver needs of a motor controller (``RoboClaw``, ``Sabertooth``)."""
 
-    def set_duty(self, left: float, right: float) -> None: ...
-    def stop(self) -> None: ...
-    def close(self) -> None: ...
+    def set_duty(self, left: float, right: float) -> None:
+        """Drive the left and right wheels at these signed duties, in [-1, 1]."""
+
+    def stop(self) -> None:
+        """Stop both wheels."""
+
+    def close(self) -> None:
+        """Release the port (idempotent)."""
 
 
 class ServoLike(Protocol):
     """What the driver needs of a servo controller (``Ssc32``, ``Maestro``)."""
 
-    def group_move(self, targets: Any, duration_s: float = 0.0) -> None: ...
-    def close(self) -> None: ...
+    def group_move(self, targets: Any, duration_s: float = 0.0) -> None:
+        """Move every ``(channel, pulse_us)`` target together, over ``duration_s`` seconds."""
+
+    def close(self) -> None:
+        """Release the port (idempotent)."""
 
 
 def _targets_text(targets: Iterable[tuple[int, int]]) -> str:
@@ -242,7 +250,15 @@ def load_config(path: str | os.PathLike[str]) -> tuple[RoverConfig, Gait]:
     try:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"cannot read the configuration {file}: {exc.strerror or exc}") from exc
+        hint = ""
+        if isinstance(exc, FileNotFoundError):
+            hint = (
+                " (a commented configuration to start from is crates/rover-hal/examples/rover.toml"
+                " in the wheelleg sources)"
+            )
+        raise ConfigError(
+            f"cannot read the configuration {file}: {exc.strerror or exc}{hint}"
+        ) from exc
     try:
         config = RoverConfig.from_toml(text)
     except ConfigError as exc:

@@ -7,6 +7,24 @@ the source delivers (an OpenCV BGR ``(H, W, 3)`` array, or a grey ``(H, W)`` arr
 
 Nothing here touches pixels in Python: decoding is OpenCV's, the grey conversion is
 ``wheelleg.to_gray`` (Rust).
+
+Your own video, camera or folder through the pipeline, one :class:`Frame` after another (here a
+folder of three images written first, so that the example runs as it is):
+
+>>> import pathlib, shutil, tempfile, cv2, wheelleg
+>>> from wheelleg.sources import gray_of, open_source
+>>> folder = pathlib.Path(tempfile.mkdtemp())
+>>> scene = wheelleg.synth_scene(320, 240, seed=1)
+>>> for i in range(3):
+...     assert cv2.imwrite(str(folder / f"{i:03}.png"), scene.render(0.0, i))
+>>> pipeline = wheelleg.Pipeline()
+>>> with open_source(str(folder), fps=10) as frames:  # or "rover.mp4", or "0" for a camera
+...     for timestamp, image in frames:
+...         small = wheelleg.resize_area(gray_of(image), 200, 150)  # the thesis's size
+...         report = pipeline.process(small, timestamp)
+>>> report.timestamp, report.verdict.kind  # `tau` (5 s) has not passed yet
+(0.2, 'unknown')
+>>> shutil.rmtree(folder)
 """
 
 from __future__ import annotations
@@ -134,7 +152,13 @@ class VideoSource(FrameSource):
         self._cap = cv2.VideoCapture(source)
         if not self._cap.isOpened():
             self._cap.release()
-            raise FrameError(f"OpenCV could not open {source!r} as a camera, video or stream")
+            hint = (
+                ": no camera answers at that index (is it plugged in and readable by you?);"
+                " a video file or a stream URL works too"
+                if isinstance(source, int)
+                else ""
+            )
+            raise FrameError(f"OpenCV could not open {source!r} as a camera, video or stream{hint}")
         if width is not None:
             self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
         if height is not None:

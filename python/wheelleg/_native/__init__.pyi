@@ -49,7 +49,9 @@ _PoseTuple = tuple[str, dict[int, int], float]
 class GroundSignature:
     """Mean and population standard deviation of a frame's ground window (Eq. 2-3)."""
 
-    def __new__(cls, mean: float, std: float, count: int = 0) -> GroundSignature: ...
+    def __new__(cls, mean: float, std: float, count: int = 0) -> GroundSignature:
+        """A signature built by hand: ``mean`` in [0, 255], ``std`` finite and >= 0, ``count``
+        the window's pixels."""
     @property
     def mean(self) -> float: ...
     @property
@@ -169,9 +171,14 @@ class CameraModel:
 
     def __new__(
         cls, width: int, height: int, hfov_deg: float, height_m: float, tilt_deg: float
-    ) -> CameraModel: ...
+    ) -> CameraModel:
+        """A ``width`` x ``height`` camera with a horizontal field of view ``hfov_deg``
+        (degrees), its lens ``height_m`` metres above the ground, tilted ``tilt_deg`` degrees
+        down."""
     @staticmethod
-    def thesis(width: int, height: int) -> CameraModel: ...
+    def thesis(width: int, height: int) -> CameraModel:
+        """The thesis's camera mount (9.4 in high, tilted 38.81 degrees, 50 degrees of field of
+        view assumed) at ``width`` x ``height``."""
     def pixel_to_ground(self, u: float, v: float) -> tuple[float, float] | None: ...
     def ground_to_pixel(self, x: float, y: float) -> tuple[float, float] | None: ...
     @property
@@ -193,7 +200,10 @@ class CameraModel:
 class Verdict:
     """The detector's conclusion on one frame (``"moving"``, ``"stuck"``, ``"unknown"``)."""
 
-    def __new__(cls, kind: str, timestamp: float) -> Verdict: ...
+    def __new__(cls, kind: str, timestamp: float) -> Verdict:
+        """A verdict without evidence (for driving a ``ReconfigController`` by hand): ``kind``
+        is ``"moving"``, ``"stuck"`` or ``"unknown"``, for the frame taken at ``timestamp``
+        (seconds)."""
     @property
     def kind(self) -> str: ...
     @property
@@ -224,7 +234,32 @@ class ImmobilityDetector:
         camera: CameraModel | None = None,
         *,
         min_landmark_contrast: float = 0.25,
-    ) -> ImmobilityDetector: ...
+    ) -> ImmobilityDetector:
+        """A detector; defaults are the thesis's values but for ``max_unmatched_landmarks`` and
+        ``min_landmark_contrast``, measured on the digital twin. Bad values raise
+        ``ConfigError``.
+
+        - ``tau``: seconds back to the frame compared (thesis: 5).
+        - ``alpha``: the largest change of the ground mean ``A_g`` (grey levels) that still
+          counts as no movement (criterion 1).
+        - ``horizon_tolerance``: rows the horizon may move and still count as unmoved
+          (criterion 2).
+        - ``landmark_tolerance``: pixels a matched landmark's centroid may move and still count
+          as unmoved (criterion 3).
+        - ``match_radius``: the largest centroid distance (pixels) at which landmarks of the two
+          frames may be paired; ``min_area_ratio``: the smallest ``min(area) / max(area)`` of a
+          pair.
+        - ``min_landmark_area``: landmark regions smaller than this (pixels) are ignored;
+          ``max_landmarks``: how many of the largest are compared (1-64).
+        - ``max_unmatched_landmarks``: landmarks without a partner criterion 3 tolerates once a
+          pair matched (thesis: 0).
+        - ``min_landmark_contrast``: a region counts as a landmark only if its mean grey is at
+          most ``(1 - min_landmark_contrast) * A_g``, in [0, 1] (thesis: 0).
+        - ``require_landmarks``: a scene with a horizon but no landmark is ``"unknown"`` rather
+          than judged by the horizon alone.
+        - ``history_len``: frame summaries kept to span ``tau`` (2-65536).
+        - ``camera``: a ``CameraModel``, to report landmark motion in metres.
+        """
     def update(
         self,
         timestamp: float,
@@ -291,7 +326,33 @@ class Pipeline:
         denoise: str | None = None,
         denoise_min_std: float = 0.14,
         denoise_min_noise: float = 0.08,
-    ) -> Pipeline: ...
+    ) -> Pipeline:
+        """A pipeline. Bad values raise ``ConfigError``.
+
+        - ``mu1``, ``mu2``, ``criterion``, ``k``: the horizon (thesis Figure 7, as
+          ``find_horizon``): the lowest row where at least ``mu1 * width`` pixels meet the
+          criterion (``"darker"``: ``A_g (1 - mu2) < p < A_g - s_g``; ``"differs"``: ``p``
+          outside ``A_g +- k s_g``), ``A_g`` and ``s_g`` being the ground window's mean and
+          standard deviation.
+        - ``ground_rows``: the ground window, the bottom rows (None: the bottom sixth).
+        - ``landmark_mu2``: the landmark threshold, a landmark pixel being at most
+          ``landmark_mu2 * A_g`` (None: ``mu2``).
+        - ``beta``: unused by the landmark labelling, accepted for symmetry with
+          ``grow_regions``; ``min_area``: the smallest landmark region (pixels).
+        - ``tau``, ``alpha``, ``horizon_tolerance``, ``landmark_tolerance``, ``match_radius``,
+          ``min_area_ratio``, ``min_landmark_area``, ``max_landmarks``,
+          ``max_unmatched_landmarks``, ``min_landmark_contrast``, ``require_landmarks``,
+          ``history_len``, ``camera``: the detector, as ``ImmobilityDetector``.
+        - ``want_labels`` / ``want_display``: keep each frame's label image / Figure 8d display
+          (``labels()``, ``labels_view()``, ``landmark_display()``).
+        - ``denoise``: None or ``"off"`` (the thesis: no filter), or a filter (``"box3"``,
+          ``"gauss3"``, ``"median3"``, ``"gauss5"``, as ``denoise()``) run on the frames whose
+          raw ground window is noisy: its standard deviation ``s_g`` at least
+          ``denoise_min_std`` times ``A_g``, and then the sensor noise (``noise_sigma`` of the
+          ground window) at least ``denoise_min_noise`` times ``A_g``. The defaults (0.14,
+          0.08) are the rule measured on the twin (a 3x3 box on its 5 % light, never on 50 % and
+          100 %); both 0 filter every frame.
+        """
     def process(self, frame: _Frame, timestamp: float) -> FrameReport: ...
     def reset_detector(self) -> None: ...
     def landmark_mask(self, out: _Frame | None = None) -> _Frame | None:
@@ -394,7 +455,11 @@ class Ssc32(_ServoController):
         limits: _Limits | None = None,
         *,
         home: _Targets | None = None,
-    ) -> Ssc32: ...
+    ) -> Ssc32:
+        """Opens the SSC-32 at ``port`` (e.g. ``"/dev/ttyUSB0"``) at ``baud`` (its jumpers:
+        2400, 9600, 38400 or 115200). ``limits``: ``{channel: (min_us, max_us)}`` (None:
+        500-2500 us on all 32 channels; a channel missing from a dict is disabled). ``home``:
+        the known pose, ``{channel: pulse_us}``."""
     def version(self) -> str: ...
 
 @final
@@ -412,7 +477,14 @@ class Maestro(_ServoController):
         protocol: str = "compact",
         home: _Targets | None = None,
         multiple_targets: bool = True,
-    ) -> Maestro: ...
+    ) -> Maestro:
+        """Opens the Maestro at ``port`` at ``baud``. ``protocol``: ``"compact"`` or
+        ``"pololu"`` (addressed to ``device``, its device number: needed when several devices
+        share a line); ``crc``: as set on the device. ``limits``: ``{channel: (min_us,
+        max_us)}`` (None: 500-2500 us on all 24 channels); ``home``: the known pose,
+        ``{channel: pulse_us}``; ``multiple_targets``: send a group move as one "set multiple
+        targets" command (False: one "set target" per channel, for the Micro Maestro 6, which
+        lacks it)."""
     def errors(self) -> int: ...
 
 @final
@@ -421,7 +493,10 @@ class RoboClaw(_MotorController):
 
     def __new__(
         cls, port: str, baud: int = 38400, address: int = 0x80, timeout_s: float = 1.0
-    ) -> RoboClaw: ...
+    ) -> RoboClaw:
+        """Opens the RoboClaw at ``port`` at ``baud`` (as set on the board), packet serial
+        ``address`` 0x80-0x87, and arms its own serial timeout ``timeout_s`` (the motors stop
+        when the host is silent that long)."""
     def firmware_version(self) -> str: ...
 
 @final
@@ -430,7 +505,10 @@ class Sabertooth(_MotorController):
 
     def __new__(
         cls, port: str, baud: int = 9600, address: int = 128, timeout_s: float = 1.0
-    ) -> Sabertooth: ...
+    ) -> Sabertooth:
+        """Opens the Sabertooth at ``port`` at ``baud`` (2400, 9600, 19200 or 38400),
+        packetized serial ``address`` 128-135 (its DIP switches), sends the autobaud byte and
+        arms its serial timeout ``timeout_s``."""
 
 # ---------------------------------------------------------------------------------- control
 
@@ -526,7 +604,25 @@ class ReconfigController:
         restall_window_s: float = 8.0,
         restall_confirm_s: float = 2.0,
         mobility_confirm_s: float = 2.0,
-    ) -> ReconfigController: ...
+    ) -> ReconfigController:
+        """A controller walking with ``gait``. Bad values raise ``ConfigError``.
+
+        - ``max_deployments``: consecutive deployments without regained mobility before giving
+          up; ``drive_speed``: the wheel duty in [-1, 1] while driving.
+        - ``stop_settle_s``: seconds between stopping the wheels and the first leg pose;
+          ``settle_s``: seconds after starting and after a leg cycle during which verdicts are
+          ignored.
+        - ``leg_cycles_per_deployment``: leg cycles per deployment (the thesis's Java: 3);
+          ``escalation_cycles``: a deployment after failed ones plays up to this many more, one
+          more per failure.
+        - ``drive_refresh_s``: repeat the drive action this often, for the motors' watchdog.
+        - ``confirm_stuck_s``: the legs deploy once Stuck verdicts have held this long (0: at
+          the first, as the thesis).
+        - ``restall_window_s``: Stuck again this soon after the legs retracted (no Moving
+          verdict since) is a re-stall, which confirms after ``restall_confirm_s`` (0: off).
+        - ``mobility_confirm_s``: after a deployment, Moving verdicts must hold this long, with
+          no Stuck or Unknown between them, to count as regained mobility (0: the first).
+        """
     def start(self, now: float) -> list[Action]: ...
     def halt(self, now: float) -> list[Action]: ...
     def on_verdict(self, verdict: Verdict) -> list[Action]: ...
@@ -570,7 +666,24 @@ class SimConfig:
         keep_frames: int | None = None,
         keep_changes: int = 100,
         frame_loss: float = 0.0,
-    ) -> SimConfig: ...
+    ) -> SimConfig:
+        """A configuration. Bad values raise ``ConfigError`` saying which and why.
+
+        - ``course``: a built-in course (``SimConfig.builtin_courses()``); ``course_toml``: the
+          text of a course TOML file instead.
+        - ``gait``: a built-in gait's name or a ``Gait`` (None: four-leg); ``lighting``: 5, 50 or
+          100 (percent) or ``"glowstick"``, ``"lamp"``, ``"fluorescent"``; ``featureless``:
+          ground without texture, rocks or backdrop; ``seed``: the rocks and the sensor noise.
+        - ``width``, ``height``, ``fps``: the camera; ``duration_s``: the longest run
+          (simulated seconds); ``stop_past_barriers_m``: end once this far past the last dune or
+          obstacle (None: run to the time limit); ``physics_dt``: the physics step (seconds).
+        - ``confirm_stuck_s``: how long Stuck verdicts must hold before the legs deploy (None:
+          rover-sim's default; 0 is the thesis).
+        - ``keep_frames``: frame records kept in memory (None: all, for the plots; 0: none, e.g.
+          when streaming) and, with a bound, ``keep_changes``: changed frames, events and truly
+          stuck intervals kept.
+        - ``frame_loss``: the fraction of camera frames lost, in [0, 1) (counted as dropped).
+        """
     @staticmethod
     def builtin_courses() -> list[str]: ...
     @property
@@ -711,7 +824,11 @@ class ClosedLoop:
 
     def __new__(
         cls, config: SimConfig | None = None, *, stream: str | os.PathLike[str] | None = None
-    ) -> ClosedLoop: ...
+    ) -> ClosedLoop:
+        """Builds and starts the loop from ``config`` (default: ``SimConfig()``, the demo); the
+        first frame is judged. With ``stream`` (a path), every record is written to that file
+        as JSON Lines as the run goes. Raises ``DeviceError`` if a device cannot be opened,
+        ``OSError`` if the file cannot be created."""
     def step(self, with_frame: bool = False) -> SimFrame | None: ...
     def latest(self, with_frame: bool = False) -> SimFrame | None: ...
     def run(self) -> SimResult: ...
