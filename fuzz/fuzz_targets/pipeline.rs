@@ -71,6 +71,9 @@ fn params(b: &mut Bytes<'_>) -> PipelineParams {
             filter: Denoise::ALL[b.range(0, Denoise::ALL.len() - 1)],
             min_relative_std: b.f64_in(-0.1, 0.5),
             min_relative_noise: b.f64_in(-0.1, 0.5),
+            // 0, 3, 65...: not a power of two up to 64, an `Err`.
+            temporal_frames: b.range(0, 70) as u32,
+            require_landmarks: b.bool(),
         },
         display_image: b.bool(),
         label_image: b.bool(),

@@ -14,6 +14,7 @@ use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
 use std::sync::{Arc, Mutex, Weak};
 use terrain_core::camera::CameraModel;
+use terrain_core::denoise::{DenoiseParams, MAX_TEMPORAL_FRAMES};
 use terrain_core::frame::{GrayImage, LabelImage};
 use terrain_core::ground::GroundSignature;
 use terrain_core::horizon::{Horizon, HorizonParams};
@@ -27,6 +28,10 @@ use terrain_core::synth::{Scene, SceneParams};
 
 /// A pinhole camera with a mount height and a downward tilt: pixels to metres on the ground
 /// plane and back (thesis Eq. 4-6).
+///
+/// A `width` x `height` camera with a horizontal field of view `hfov_deg` (degrees), its lens
+/// `height_m` metres above the ground, tilted `tilt_deg` degrees down; `ConfigError` for sizes
+/// or angles it cannot model.
 #[pyclass(frozen, module = "wheelleg._native", name = "CameraModel")]
 #[derive(Debug, Clone, Copy)]
 pub struct PyCamera {
@@ -36,8 +41,8 @@ pub struct PyCamera {
 
 #[pymethods]
 impl PyCamera {
-    /// A `width` x `height` camera with a horizontal field of view `hfov_deg` (degrees), its
-    /// lens `height_m` metres above the ground, tilted `tilt_deg` degrees down.
+    /// A camera (its parameters are described in the class's doc comment: pyo3 drops this
+    /// one).
     #[new]
     #[pyo3(signature = (width, height, hfov_deg, height_m, tilt_deg))]
     fn py_new(
@@ -59,7 +64,7 @@ impl PyCamera {
         Ok(PyCamera { inner })
     }
 
-    /// The thesis's mount (9.4 in high, tilted 38.81 deg down) at `width` x `height`, with a
+    /// The thesis's mount (9.4 in high, tilted 38.81 deg down) at `width` x `height` pixels, with a
     /// 50 deg horizontal field of view (an assumption for the Logitech STX).
     #[staticmethod]
     fn thesis(py: Python<'_>, width: usize, height: usize) -> PyResult<Self> {
@@ -67,14 +72,14 @@ impl PyCamera {
         Ok(PyCamera { inner })
     }
 
-    /// The ground point `(x forward, y left)` in metres seen at pixel `(u, v)`, or None at or
-    /// above the horizon.
+    /// The ground point `(x forward, y left)` in metres seen at pixel `(u, v)` (`u` the column,
+    /// `v` the row), or None at or above the horizon.
     fn pixel_to_ground(&self, u: f64, v: f64) -> Option<(f64, f64)> {
         self.inner.pixel_to_ground(u, v).map(|p| (p.x, p.y))
     }
 
-    /// The pixel `(u, v)` where the ground point `(x forward, y left)` (metres) appears, or None
-    /// behind the camera.
+    /// The pixel `(u, v)` where the ground point `(x, y)` (metres; `x` forward, `y` left)
+    /// appears, or None behind the camera.
     fn ground_to_pixel(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         self.inner
             .ground_to_pixel(nalgebra::Point2::new(x, y))
@@ -164,6 +169,10 @@ fn reason_name(r: UnknownReason) -> &'static str {
 }
 
 /// What the immobility detector concluded about one frame, and why.
+///
+/// Made by hand, a verdict without evidence (for driving a `ReconfigController` by hand):
+/// `kind` is `"moving"`, `"stuck"` or `"unknown"`, for the frame taken at `timestamp`
+/// (seconds).
 #[pyclass(frozen, module = "wheelleg._native", name = "Verdict")]
 #[derive(Debug, Clone)]
 pub struct PyVerdict {
@@ -204,8 +213,8 @@ impl PyVerdict {
 
 #[pymethods]
 impl PyVerdict {
-    /// A verdict without evidence (for driving a `ReconfigController` by hand): `kind` is
-    /// `"moving"`, `"stuck"` or `"unknown"`.
+    /// A verdict without evidence (its parameters are described in the class's doc comment:
+    /// pyo3 drops this one).
     #[new]
     pub(crate) fn py_new(py: Python<'_>, kind: &str, timestamp: f64) -> PyResult<Self> {
         let k = match kind {
@@ -330,6 +339,30 @@ fn detector_params(
 ///
 /// Timestamps are the caller's (seconds, finite and non-decreasing). Not shareable between
 /// threads while in use: give each thread its own.
+///
+/// The defaults are the thesis's values but for `max_unmatched_landmarks` and
+/// `min_landmark_contrast`, measured on the digital twin. Bad values raise `ConfigError`.
+///
+/// - `tau`: seconds back to the frame compared (thesis: 5).
+/// - `alpha`: the largest change of the ground mean `A_g` (grey levels) that still counts as
+///   no movement (criterion 1; thesis: 2).
+/// - `horizon_tolerance`: rows the horizon may move and still count as unmoved (criterion 2).
+/// - `landmark_tolerance`: pixels a matched landmark's centroid may move and still count as
+///   unmoved (criterion 3).
+/// - `match_radius`: the largest centroid distance (pixels) at which landmarks of the two
+///   frames may be paired; `min_area_ratio`: the smallest `min(area) / max(area)` of a pair.
+/// - `min_landmark_area`: landmark regions smaller than this (pixels) are ignored;
+///   `max_landmarks`: how many of the largest are compared (1-64).
+/// - `max_unmatched_landmarks`: landmarks without a partner that criterion 3 tolerates once a
+///   pair matched (thesis: 0).
+/// - `min_landmark_contrast` (keyword-only): a region counts as a landmark only if its mean
+///   grey is at most `(1 - min_landmark_contrast) * A_g`, in [0, 1] (thesis: 0), so regions
+///   just under the landmark threshold, which flicker with the sensor noise, do not read as
+///   motion of a stalled rover.
+/// - `require_landmarks`: a scene with a horizon but no landmark is `"unknown"` rather than
+///   judged by the horizon alone.
+/// - `history_len`: frame summaries kept to span `tau` (2-65536).
+/// - `camera`: a `CameraModel`, to report landmark motion in metres.
 #[pyclass(module = "wheelleg._native", name = "ImmobilityDetector")]
 pub struct PyDetector {
     inner: ImmobilityDetector,
@@ -337,12 +370,8 @@ pub struct PyDetector {
 
 #[pymethods]
 impl PyDetector {
-    /// A detector; defaults are the thesis's values (`tau` 5 s, `alpha` 2 grey levels) but for
-    /// two measured on the digital twin: `max_unmatched_landmarks` 2 (0 in the thesis) and the
-    /// keyword-only `min_landmark_contrast` 0.25 (0 in the thesis): a region counts as a
-    /// landmark only if its mean grey is at most `(1 - min_landmark_contrast)` times the ground
-    /// mean, so regions just under the landmark threshold, which flicker with the sensor noise,
-    /// do not read as motion of a stalled rover. In `[0, 1]`; `ConfigError` otherwise.
+    /// A detector (its parameters are described in the class's doc comment: pyo3 drops this
+    /// one).
     #[new]
     #[pyo3(signature = (
         tau = 5.0, alpha = 2.0, horizon_tolerance = 2.0, landmark_tolerance = 2.0,
@@ -670,6 +699,37 @@ fn label_view<'py>(owner: &Bound<'py, LabelBuffer>) -> PyResult<Bound<'py, PyArr
 ///
 /// One pipeline per thread: `process` releases the GIL, and a second thread calling into the
 /// same pipeline meanwhile gets a `RuntimeError` (already borrowed).
+///
+/// Every parameter is keyword-only; bad values raise `ConfigError`.
+///
+/// - `mu1`, `mu2`, `criterion`, `k`: the horizon (thesis Figure 7, as `find_horizon`): the
+///   lowest row where at least `mu1 * width` pixels meet the criterion (`"darker"`:
+///   `A_g (1 - mu2) < p < A_g - s_g`; `"differs"`: `p` outside `A_g +- k s_g`), `A_g` and `s_g`
+///   being the ground window's mean and standard deviation.
+/// - `ground_rows`: the ground window, the bottom rows (None: the bottom sixth).
+/// - `landmark_mu2`: the landmark threshold, a landmark pixel being at most `landmark_mu2 * A_g`
+///   (None: `mu2`).
+/// - `beta`: unused by the landmark labelling, accepted for symmetry with `grow_regions`;
+///   `min_area`: the smallest landmark region (pixels).
+/// - `tau`, `alpha`, `horizon_tolerance`, `landmark_tolerance`, `match_radius`,
+///   `min_area_ratio`, `min_landmark_area`, `max_landmarks`, `max_unmatched_landmarks`,
+///   `min_landmark_contrast`, `require_landmarks`, `history_len`, `camera`: the detector's, as
+///   `ImmobilityDetector` (`help(wheelleg.ImmobilityDetector)` explains each).
+/// - `want_labels` / `want_display`: keep each frame's label image / Figure 8d display
+///   (`labels()`, `labels_view()`, `landmark_display()`).
+/// - `denoise`: None or `"off"` (the thesis: no filter), or a filter (`"box3"`, `"gauss3"`,
+///   `"median3"`, `"gauss5"`, as `denoise()`) run on the frames whose raw ground window is
+///   noisy: its standard deviation `s_g` at least `denoise_min_std` times `A_g`, and then the
+///   sensor noise (`noise_sigma` of the ground window) at least `denoise_min_noise` times
+///   `A_g`. The filtered frame then gives every result (signature, horizon, landmarks,
+///   regions, images). The defaults (0.14, 0.08) are the rule measured on the twin (a 3x3 box
+///   on its 5 % light, never on 50 % and 100 %); both 0 filter every frame.
+/// - `denoise_temporal`: average the filtered frames over this many frames (an exponential
+///   moving average; a power of two up to 64; 1, the default: none), which a stalled rover's
+///   static view allows; `denoise_require_landmarks`: on filtered frames a verdict needs
+///   landmarks (a horizon alone gives `"unknown"`: in dim light it is where the rover's own
+///   light fades). `denoise="box3", denoise_temporal=8, denoise_require_landmarks=True` is
+///   terrain-core's `DenoiseParams::low_light()`, measured on the twin's 5 % light.
 #[pyclass(module = "wheelleg._native", name = "Pipeline")]
 pub struct PyPipeline {
     inner: Pipeline,
@@ -705,20 +765,8 @@ impl PyPipeline {
 
 #[pymethods]
 impl PyPipeline {
-    /// A pipeline. `mu1`, `mu2`, `criterion`, `k`: the horizon (Figure 7); `ground_rows`: the
-    /// ground window (None: the bottom sixth); `landmark_mu2`: the landmark threshold (None:
-    /// `mu2`); `beta`: unused by the landmark labelling, accepted for symmetry with
-    /// `grow_regions`; `min_area`: smallest landmark region; `tau`, `alpha` and the rest: the
-    /// detector (as `ImmobilityDetector`); `camera`: report motion in metres; `want_labels` / `want_display`: keep the
-    /// label image / the Figure 8d display of each frame.
-    ///
-    /// `denoise`: None or `"off"` (the thesis: no filter), or a filter (`"box3"`, `"gauss3"`,
-    /// `"median3"`, `"gauss5"`, as `denoise()`) run on the frames whose raw ground window is
-    /// noisy: ground standard deviation `s_g >= denoise_min_std * A_g` and then sensor noise
-    /// (`noise_sigma` of the ground window) `>= denoise_min_noise * A_g`. The filtered frame
-    /// then gives every result (signature, horizon, landmarks, regions, images). The defaults
-    /// (0.14, 0.08) are the rule measured on the twin (a 3x3 box on its 5 % light, never on
-    /// 50 % and 100 %); both 0 filter every frame.
+    /// A pipeline (its parameters are described in the class's doc comment: pyo3 drops this
+    /// one).
     #[new]
     #[pyo3(signature = (
         *, mu1 = 0.5, mu2 = 0.8, criterion = "darker", k = 2.0, ground_rows = None,
@@ -727,7 +775,8 @@ impl PyPipeline {
         min_area_ratio = 0.5, min_landmark_area = 10, max_landmarks = 16,
         max_unmatched_landmarks = 2, min_landmark_contrast = 0.25, require_landmarks = false,
         history_len = 64, camera = None, want_labels = false, want_display = false, denoise = None,
-        denoise_min_std = 0.14, denoise_min_noise = 0.08
+        denoise_min_std = 0.14, denoise_min_noise = 0.08, denoise_temporal = 1,
+        denoise_require_landmarks = false
     ))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
@@ -758,6 +807,8 @@ impl PyPipeline {
         denoise: Option<&str>,
         denoise_min_std: f64,
         denoise_min_noise: f64,
+        denoise_temporal: i64,
+        denoise_require_landmarks: bool,
     ) -> PyResult<Self> {
         guard(|| {
             let params = PipelineParams {
@@ -787,7 +838,11 @@ impl PyPipeline {
                     history_len,
                 )?,
                 camera: camera.map(|c| c.inner),
-                denoise: denoise_params(py, denoise, denoise_min_std, denoise_min_noise)?,
+                denoise: DenoiseParams {
+                    temporal_frames: temporal_frames(py, denoise_temporal)?,
+                    require_landmarks: denoise_require_landmarks,
+                    ..denoise_params(py, denoise, denoise_min_std, denoise_min_noise)?
+                },
                 display_image: want_display,
                 label_image: want_labels,
             };
@@ -931,6 +986,18 @@ impl PyPipeline {
         self.inner.params().denoise.filter.name()
     }
 
+    /// `denoise_temporal`: the frames the filtered frames are averaged over (1: none).
+    #[getter]
+    fn denoise_temporal(&self) -> u32 {
+        self.inner.params().denoise.temporal_frames
+    }
+
+    /// `denoise_require_landmarks`: whether a verdict on a filtered frame needs landmarks.
+    #[getter]
+    fn denoise_require_landmarks(&self) -> bool {
+        self.inner.params().denoise.require_landmarks
+    }
+
     /// The report of the last frame processed without error, or None.
     fn last_report(&self, py: Python<'_>) -> PyResult<Option<PyFrameReport>> {
         self.inner
@@ -1023,8 +1090,17 @@ impl PyScene {
 }
 
 /// A seeded synthetic scene of `width` x `height` pixels (terrain-core's `synth`). Unset
-/// options keep the generator's defaults; `featureless=True` gives ground only, no backdrop
-/// and no rocks (the thesis's "no surroundings" case); `backdrop=False` removes the backdrop.
+/// options keep the generator's defaults; `featureless` true gives ground only, no backdrop
+/// and no rocks (the thesis's "no surroundings" case); `backdrop` false removes the backdrop.
+///
+/// - `seed`: the rock layout and the ground texture.
+/// - `horizon_row`: the skyline, rows `0..=horizon_row` being backdrop (above the centre row).
+/// - `ground_level`, `sky_level`, `rock_level`: the grey levels of the ground (its mean), the
+///   backdrop and the rocks; `ground_noise`: the amplitude of the ground texture, uniform in
+///   `ground_level +- ground_noise`.
+/// - `rocks`: how many rocks lie in the strip 0.3-6.3 m ahead of the start (at most 10 000).
+/// - `sensor_noise`: the standard deviation of the per-frame sensor noise (grey levels), added
+///   after the lighting `gain` (1: the scene as specified).
 #[pyfunction]
 #[pyo3(signature = (
     width, height, seed = 0, *, horizon_row = None, backdrop = true, featureless = false,
@@ -1100,6 +1176,18 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
     m.add_function(wrap_pyfunction!(synth_scene, m)?)?;
     Ok(())
+}
+
+/// `denoise_temporal` as `DenoiseParams::temporal_frames`: a power of two in `1..=64`, else
+/// `ConfigError` naming the keyword.
+fn temporal_frames(py: Python<'_>, k: i64) -> PyResult<u32> {
+    match u32::try_from(k) {
+        Ok(k) if k.is_power_of_two() && k <= MAX_TEMPORAL_FRAMES => Ok(k),
+        _ => Err(config_err(
+            py,
+            format!("denoise_temporal must be 1, 2, 4, 8, 16, 32 or 64 frames, got {k}"),
+        )),
+    }
 }
 
 #[cfg(test)]

@@ -20,6 +20,9 @@ use terrain_core::regions::{self, RegionParams, RegionScratch};
 
 /// The ground signature of a frame: mean `A_g` and population standard deviation `s_g` of the
 /// grey levels of its ground window (thesis Eq. 2-3), and the window's pixel count.
+///
+/// Built by hand from `mean` in [0, 255], `std` finite and >= 0 (`ConfigError` otherwise) and
+/// `count`, the window's pixels.
 #[pyclass(frozen, eq, module = "wheelleg._native", name = "GroundSignature")]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PySignature {
@@ -29,7 +32,8 @@ pub struct PySignature {
 
 #[pymethods]
 impl PySignature {
-    /// A signature built by hand: `mean` in [0, 255], `std` finite and >= 0.
+    /// A signature built by hand (its parameters are described in the class's doc comment:
+    /// pyo3 drops this one).
     #[new]
     #[pyo3(signature = (mean, std, count = 0))]
     fn py_new(py: Python<'_>, mean: f64, std: f64, count: u64) -> PyResult<Self> {
@@ -225,6 +229,8 @@ pub fn denoise_params(
         filter,
         min_relative_std: min_std,
         min_relative_noise: min_noise,
+        temporal_frames: 1,
+        require_landmarks: false,
     };
     p.validate().map_err(|e| terrain_err(py, e))?;
     Ok(p)
@@ -290,7 +296,7 @@ pub fn denoise<'py>(
     })
 }
 
-/// The standard deviation of the white sensor noise in rows `first_row..` of `frame`
+/// The standard deviation of the white sensor noise in the rows of `frame` from `first_row` on
 /// (Immerkaer's estimator: the mean absolute response to the 3x3 Laplacian difference, times
 /// `sqrt(pi / 2) / 6`), as the pipeline's denoising rule measures it in the ground window;
 /// None when fewer than 3 rows or 3 columns remain.
@@ -337,7 +343,8 @@ pub fn ground_signature(
 
 /// The horizon of `frame` (thesis Figure 7) for its ground `signature`, or None when no row
 /// qualifies. `criterion`: `"darker"` (`A_g (1 - mu2) < p < A_g - s_g`) or `"differs"`
-/// (`p` outside `A_g +- k s_g`); a row qualifies when at least `mu1 * width` pixels meet it.
+/// (`p` outside `A_g +- k s_g`, `k` standard deviations); a row qualifies when at least
+/// `mu1 * width` pixels meet it (`mu1`, `mu2`: fractions in [0, 1]).
 #[pyfunction]
 #[pyo3(signature = (frame, signature, mu1 = 0.5, mu2 = 0.8, criterion = "darker", k = 2.0))]
 pub fn find_horizon(
@@ -398,7 +405,8 @@ where
 }
 
 /// The landmark mask of `frame`: 255 where a pixel below `horizon_row` (None: every row) is at
-/// most `mu2 * A_g`, else 0. A new `(H, W)` `uint8` array.
+/// most `mu2` times `A_g`, the mean of the ground `signature`, else 0. A new `(H, W)` `uint8`
+/// array.
 #[pyfunction]
 #[pyo3(signature = (frame, signature, horizon_row, mu2 = 0.8))]
 pub fn landmark_mask<'py>(
@@ -418,8 +426,10 @@ pub fn landmark_mask<'py>(
     )
 }
 
-/// The thesis's landmark display (Figure 8d): backdrop grey 100 above and on the horizon,
-/// landmarks black, the rest of the ground at `round(A_g)`. A new `(H, W)` `uint8` array.
+/// The thesis's landmark display (Figure 8d) of `frame`: backdrop grey 100 on and above
+/// `horizon_row` (None: no backdrop), landmarks (pixels at most `mu2` times `A_g`, the mean of
+/// the ground `signature`) black, the rest of the ground at `round(A_g)`. A new `(H, W)`
+/// `uint8` array.
 #[pyfunction]
 #[pyo3(signature = (frame, signature, horizon_row, mu2 = 0.8))]
 pub fn landmark_display<'py>(
@@ -439,7 +449,7 @@ pub fn landmark_display<'py>(
     )
 }
 
-/// The horizon-segmented frame (thesis Figure 8c): rows `0..=horizon_row` backdrop grey 100,
+/// The horizon-segmented `frame` (thesis Figure 8c): rows 0 to `horizon_row` backdrop grey 100,
 /// the ground rows as in `frame`. A new `(H, W)` `uint8` array.
 #[pyfunction]
 #[pyo3(signature = (frame, horizon_row))]
@@ -479,7 +489,7 @@ type RegionsOut<'py> = (PyRegions, Option<Bound<'py, PyArray2<u32>>>);
 
 /// The 8-connected components of `mask` (nonzero = foreground; `uint8` or `bool`), with the
 /// mean of `intensity` over each; components smaller than `min_area` are dropped. With
-/// `labels=True` also a `(H, W)` `uint32` label image (0 = background, regions from 1).
+/// `labels` true also a `(H, W)` `uint32` label image (0 = background, regions from 1).
 #[pyfunction]
 #[pyo3(signature = (mask, intensity, min_area = 1, labels = false))]
 pub fn connected_components<'py>(
@@ -517,7 +527,8 @@ pub fn connected_components<'py>(
 
 /// The thesis's region growing (Section 2.2) over rows `first_row..` of `frame`: a pixel joins
 /// a region when 8-connected to it and within `beta` grey levels of its seed; regions smaller
-/// than `min_area` are dropped. With `labels=True` also a `uint32` label image.
+/// than `min_area` are dropped (`first_row`: rows above it are left out). With `labels` true
+/// also a `uint32` label image.
 #[pyfunction]
 #[pyo3(signature = (frame, first_row = 0, beta = 5, min_area = 1, labels = false))]
 pub fn grow_regions<'py>(
@@ -578,7 +589,8 @@ fn pixel_format(py: Python<'_>, name: &str) -> PyResult<PixelFormat> {
 
 /// Grey levels of a colour `image`: `"rgb"`/`"bgr"` for `(H, W, 3)`, `"rgba"`/`"bgra"` for
 /// `(H, W, 4)` (BT.601 luma, 14-bit fixed point as OpenCV), `"yuyv"` for `(H, 2W)` or
-/// `(H, W, 2)` (the Y bytes). Padded rows are read in place. A new `(H, W)` `uint8` array.
+/// `(H, W, 2)` (the Y bytes), as `format` says. Padded rows are read in place. A new `(H, W)`
+/// `uint8` array.
 #[pyfunction]
 #[pyo3(signature = (image, format))]
 pub fn to_gray<'py>(

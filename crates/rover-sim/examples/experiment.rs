@@ -7,7 +7,8 @@
 //! cargo run --release -p rover-sim --example experiment [-- --trials N --duration S --csv
 //!     --totals --threads N --courses LIST --lights LIST --gaits LIST --thesis --confirm S
 //!     --restall-window S --restall-confirm S --escalation N --mobility-confirm S
-//!     --unmatched N --min-area N --min-contrast C --require-landmarks yes|no --denoise]
+//!     --unmatched N --min-area N --min-contrast C --require-landmarks yes|no --denoise
+//!     --low-light --temporal K --dim-landmarks yes|no --denoise-filter NAME]
 //! ```
 //!
 //! `--courses` takes built-in course names and `plain-tile` / `plain-solid` (25 m of floor with
@@ -18,7 +19,11 @@
 //! `--escalation` and `--mobility-confirm` set the controller's `restall_window_s`,
 //! `restall_confirm_s`, `escalation_cycles` and `mobility_confirm_s`). `--denoise` turns on
 //! the pipeline's denoising of noisy frames ([`DenoiseParams::default`]: a 3x3 box on frames
-//! whose ground window is noisy, such as the twin's 5 % light).
+//! whose ground window is noisy, such as the twin's 5 % light); `--low-light` the rule for dim
+//! light ([`DenoiseParams::low_light`]: the same box, the filtered frames averaged over 8
+//! frames, and landmarks required on them). `--temporal K`, `--dim-landmarks yes|no` and
+//! `--denoise-filter NAME` change the rule's `temporal_frames`, `require_landmarks` and
+//! `filter` (the default rule's when neither `--denoise` nor `--low-light` came first).
 
 use rover_hal::gait::BuiltinGait;
 use rover_hal::reconfig::ReconfigParams;
@@ -29,7 +34,7 @@ use rover_sim::experiment::{
 use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
-use terrain_core::denoise::DenoiseParams;
+use terrain_core::denoise::{Denoise, DenoiseParams};
 use terrain_core::motion::DetectorParams;
 
 #[derive(Default)]
@@ -53,6 +58,7 @@ fn list<T>(v: &str, f: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, Str
 
 fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
     let mut out = Output::default();
+    let (mut temporal, mut filter, mut dim_landmarks) = (None, None, None);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         let mut value = || args.next().ok_or(format!("{arg} needs a value"));
@@ -109,10 +115,40 @@ fn parse_args(config: &mut ExperimentConfig) -> Result<Output, String> {
                 }
             }
             "--denoise" => config.base.vision.denoise = DenoiseParams::default(),
+            "--low-light" => config.base.vision.denoise = DenoiseParams::low_light(),
+            "--temporal" => temporal = Some(value()?.parse().map_err(bad)?),
+            "--dim-landmarks" => {
+                dim_landmarks = Some(match value()?.as_str() {
+                    "yes" => true,
+                    "no" => false,
+                    v => return Err(format!("--dim-landmarks {v}: yes or no")),
+                })
+            }
+            "--denoise-filter" => {
+                filter = Some(value()?.parse::<Denoise>().map_err(|e| e.to_string())?)
+            }
             "--csv" => out.csv = true,
             "--totals" => out.totals = true,
             _ => return Err(format!("unknown argument `{arg}`")),
         }
+    }
+    // `--temporal` and `--denoise-filter` change the denoising rule (the default rule when
+    // `--denoise` was not given).
+    if temporal.is_some() || filter.is_some() || dim_landmarks.is_some() {
+        let d = &mut config.base.vision.denoise;
+        if d.filter == Denoise::Off {
+            *d = DenoiseParams::default();
+        }
+        if let Some(k) = temporal {
+            d.temporal_frames = k;
+        }
+        if let Some(f) = filter {
+            d.filter = f;
+        }
+        if let Some(r) = dim_landmarks {
+            d.require_landmarks = r;
+        }
+        d.validate().map_err(|e| e.to_string())?;
     }
     Ok(out)
 }
@@ -184,7 +220,9 @@ fn main() -> ExitCode {
                  [--restall-window S] [--restall-confirm S] [--escalation N] \
                  [--mobility-confirm S] [--unmatched N] \
                  [--min-area N] [--min-contrast C] \
-                 [--require-landmarks yes|no] [--denoise]"
+                 [--require-landmarks yes|no] [--denoise] [--low-light] [--temporal K] \
+                 [--dim-landmarks yes|no] \
+                 [--denoise-filter box3|gauss3|median3|gauss5]"
             );
             return ExitCode::FAILURE;
         }

@@ -10,6 +10,10 @@
 //! raw frame), to the horizon and landmark tests (`tests`: the raw frame's signature), or to
 //! every stage (`all`), always or when `DenoiseParams::filter_for` says the frame is noisy
 //! (`if s/A>=...`: the ground window's `s_g / A_g`, and its measured sensor noise / `A_g`).
+//! The default rule is also run with its filtered frames averaged over `K` frames
+//! (`avg K`: `DenoiseParams::temporal_frames`, a `FrameAverage` of the filtered frames and of
+//! their signatures) and with landmarks required on filtered frames (`needs landmarks`:
+//! `DenoiseParams::require_landmarks`, a Stuck verdict without landmarks becomes Unknown).
 //! Per light and variant:
 //!
 //! - `landmarks`: landmark regions of at least `min_landmark_area` pixels per frame (median);
@@ -26,9 +30,9 @@
 //!   (wall clock, this process).
 //!
 //! Every frame, `Pipeline::process` with the default parameters must give exactly the report of
-//! the raw variant (a pipeline without denoising) or of the default rule's variant
-//! (`DenoiseParams::default()`, fed to every stage: the pipeline with its `denoise` field), so
-//! the numbers are what the pipeline gives with the same wiring.
+//! the raw variant (a pipeline without denoising), and a pipeline with
+//! `DenoiseParams::low_light()` exactly the report of the `box3 all ..., avg 8, needs landmarks`
+//! variant, so the numbers are what the pipeline gives with the same wiring.
 //!
 //! ```text
 //! cargo run --release -p rover-sim --example low_light [-- --seeds N --lights 5,50,100
@@ -43,12 +47,14 @@ use rover_sim::render::{Lighting, Pose, RenderParams, Renderer, twin_camera};
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Instant;
-use terrain_core::denoise::{Denoise, DenoiseParams, denoise, noise_sigma};
+use terrain_core::denoise::{Denoise, DenoiseParams, FrameAverage, denoise, noise_sigma};
 use terrain_core::frame::{GrayImage, GrayView};
 use terrain_core::ground::{GroundSignature, ground_signature};
 use terrain_core::horizon::find_horizon;
 use terrain_core::landmarks::landmark_mask;
-use terrain_core::motion::{Criterion, FrameFeatures, ImmobilityDetector, Verdict, VerdictKind};
+use terrain_core::motion::{
+    Check, Criterion, FrameFeatures, ImmobilityDetector, UnknownReason, Verdict, VerdictKind,
+};
 use terrain_core::pipeline::{Pipeline, PipelineParams};
 use terrain_core::regions::{Region, RegionScratch, connected_components};
 
@@ -82,6 +88,10 @@ struct Variant {
     filter: Denoise,
     feed: Feed,
     rule: Rule,
+    /// `DenoiseParams::temporal_frames` (1: none).
+    temporal: u32,
+    /// `DenoiseParams::require_landmarks`.
+    strict: bool,
 }
 
 impl Variant {
@@ -94,11 +104,18 @@ impl Variant {
             Feed::Tests => "tests",
             Feed::All => "all",
         };
-        match self.rule {
+        let base = match self.rule {
             Rule::Always => format!("{} {feed}", self.filter),
             Rule::Noisy(t, 0.0) => format!("{} {feed} if s/A>={t}", self.filter),
             Rule::Noisy(t, n) => format!("{} {feed} if s/A>={t}, noise/A>={n}", self.filter),
-        }
+        };
+        let temporal = if self.temporal > 1 {
+            format!(", avg {}", self.temporal)
+        } else {
+            String::new()
+        };
+        let strict = if self.strict { ", needs landmarks" } else { "" };
+        format!("{base}{temporal}{strict}")
     }
 }
 
@@ -196,6 +213,7 @@ struct Judge {
     mask: GrayImage,
     scratch: RegionScratch,
     regions: Vec<Region>,
+    average: FrameAverage,
     detector: ImmobilityDetector,
     confirmer: Confirmer,
     stats: Stats,
@@ -215,6 +233,7 @@ impl Judge {
             mask: GrayImage::new(w, h).map_err(err)?,
             scratch: RegionScratch::default(),
             regions: Vec::new(),
+            average: FrameAverage::new(),
             detector: ImmobilityDetector::new(params.detector).map_err(err)?,
             confirmer: Confirmer::default(),
             stats: Stats::default(),
@@ -226,6 +245,7 @@ impl Judge {
 
     fn reset(&mut self) {
         self.detector.reset();
+        self.average.reset();
         self.confirmer.reset();
         self.false_run_start = None;
         self.confirmed_this_trial = false;
@@ -243,6 +263,7 @@ impl Judge {
             filter: self.variant.filter,
             min_relative_std,
             min_relative_noise,
+            ..DenoiseParams::default()
         };
         let on = rule.filter_for(raw, &raw_sig, &p.ground).map_err(err)? != Denoise::Off;
         if on {
@@ -254,18 +275,27 @@ impl Judge {
             self.stats.filtered_frames += 1;
         }
         self.stats.frames += 1;
-        let filtered = self.filtered.view();
         let feed = if on { Some(self.variant.feed) } else { None };
-        let (sig_src, hz_src, lm_src) = match feed {
-            None => (raw, raw, raw),
-            Some(Feed::Landmarks) => (raw, raw, filtered),
-            Some(Feed::Tests) => (raw, filtered, filtered),
-            Some(Feed::All) => (filtered, filtered, filtered),
-        };
-        let sig = if feed == Some(Feed::All) {
-            ground_signature(sig_src, &p.ground).map_err(err)?
+        let mut sig = if feed == Some(Feed::All) {
+            ground_signature(self.filtered.view(), &p.ground).map_err(err)?
         } else {
             raw_sig
+        };
+        // The temporal average of the filtered frames (after the signature, as the pipeline
+        // does it); an unfiltered frame ends the run.
+        if on && self.variant.temporal > 1 {
+            sig = self
+                .average
+                .smooth(&mut self.filtered, &sig, self.variant.temporal)
+                .map_err(err)?;
+        } else if !on {
+            self.average.reset();
+        }
+        let filtered = self.filtered.view();
+        let (hz_src, lm_src) = match feed {
+            None => (raw, raw),
+            Some(Feed::Landmarks) => (raw, filtered),
+            Some(Feed::Tests | Feed::All) => (filtered, filtered),
         };
         let horizon = find_horizon(hz_src, &sig, &p.horizon)
             .map_err(err)?
@@ -280,7 +310,7 @@ impl Judge {
             None,
         )
         .map_err(err)?;
-        let verdict = self
+        let mut verdict = self
             .detector
             .update(&FrameFeatures {
                 timestamp: t,
@@ -289,6 +319,14 @@ impl Judge {
                 landmarks: &self.regions,
             })
             .map_err(err)?;
+        if on
+            && self.variant.strict
+            && verdict.kind == VerdictKind::Stuck
+            && verdict.evidence.landmarks == Check::Skipped
+        {
+            verdict.kind = VerdictKind::Unknown;
+            verdict.unknown_reason = Some(UnknownReason::NoLandmarks);
+        }
         let min_area = p.detector.min_landmark_area;
         let n = self.regions.iter().filter(|r| r.area >= min_area).count();
         self.stats.landmarks.push(n as f64);
@@ -424,6 +462,8 @@ fn variants(thresholds: &[f64]) -> Vec<Variant> {
         filter: Denoise::Off,
         feed: Feed::Landmarks,
         rule: Rule::Always,
+        temporal: 1,
+        strict: false,
     }];
     for filter in [
         Denoise::Box3,
@@ -436,6 +476,8 @@ fn variants(thresholds: &[f64]) -> Vec<Variant> {
                 filter,
                 feed,
                 rule: Rule::Always,
+                temporal: 1,
+                strict: false,
             });
         }
     }
@@ -455,10 +497,41 @@ fn variants(thresholds: &[f64]) -> Vec<Variant> {
                 filter,
                 feed: Feed::All,
                 rule,
+                temporal: 1,
+                strict: false,
             });
         }
     }
+    // The default rule averaged over frames, with and without landmarks required; the last
+    // one is `DenoiseParams::low_light()` (the pipeline check compares with it).
+    let rule = Rule::Noisy(d.min_relative_std, d.min_relative_noise);
+    for (temporal, strict) in [
+        (4, false),
+        (8, false),
+        (1, true),
+        (4, true),
+        (16, true),
+        (8, true),
+    ] {
+        v.push(Variant {
+            filter: d.filter,
+            feed: Feed::All,
+            rule,
+            temporal,
+            strict,
+        });
+    }
     v
+}
+
+/// Whether `v` is the variant `DenoiseParams::low_light()` describes.
+fn is_low_light(v: &Variant) -> bool {
+    let d = DenoiseParams::low_light();
+    v.filter == d.filter
+        && v.feed == Feed::All
+        && v.rule == Rule::Noisy(d.min_relative_std, d.min_relative_noise)
+        && v.temporal == d.temporal_frames
+        && v.strict == d.require_landmarks
 }
 
 /// Raw ground signatures seen, per course and light: (s_g / A_g) samples.
@@ -470,9 +543,11 @@ fn run_trial(
     light: u32,
     seed: u64,
     judges: &mut [Judge],
-    check: &mut Pipeline,
+    checks: &mut [Pipeline; 2],
     sigs: &mut SigLog,
 ) -> Res<()> {
+    // Without denoising, and with `DenoiseParams::low_light()`.
+    let [check, check_low] = checks;
     let (w, h) = (200, 150);
     let base = course(name)?;
     let plain = name.starts_with("plain");
@@ -491,6 +566,7 @@ fn run_trial(
         j.reset();
     }
     check.reset_detector();
+    check_low.reset_detector();
     let duration = if plain {
         cfg.plain_duration
     } else {
@@ -523,7 +599,9 @@ fn run_trial(
             .map_err(err)?;
         let stall_age = stall_onset.map(|o| t - o);
         let report = check.process(frame.view(), t).map_err(err)?.clone();
+        let low = check_low.process(frame.view(), t).map_err(err)?.clone();
         let mut matched = false;
+        let mut low_matched = false;
         for (i, j) in judges.iter_mut().enumerate() {
             let (v, raw_sig) = j.process(frame.view(), t)?;
             // The pipeline (without denoising, or with the default rule once it has one) must
@@ -534,6 +612,9 @@ fn run_trial(
                 && j.variant.rule == Rule::Noisy(d.min_relative_std, d.min_relative_noise);
             if (i == 0 || default_rule) && v == report.verdict && j.regions == report.regions {
                 matched = true;
+            }
+            if is_low_light(&j.variant) && v == low.verdict && j.regions == low.regions {
+                low_matched = true;
             }
             if i == 0 {
                 let e = sigs.entry((name.to_string(), light)).or_default();
@@ -546,7 +627,7 @@ fn run_trial(
             }
             j.book(&v, stall_age, stall_onset);
         }
-        if !matched {
+        if !matched || !low_matched {
             return Err(format!(
                 "the composed kernels differ from Pipeline::process at {name} {light} % seed {seed} t {t}"
             ));
@@ -638,7 +719,14 @@ fn run() -> Res<()> {
     let mut all: BTreeMap<(String, u32), Vec<Stats>> = BTreeMap::new();
     let mut frozen: BTreeMap<(String, u32), Vec<Stats>> = BTreeMap::new();
     let mut sigs = SigLog::new();
-    let mut check = Pipeline::new(PipelineParams::default()).map_err(err)?;
+    let mut checks = [
+        Pipeline::new(PipelineParams::default()).map_err(err)?,
+        Pipeline::new(PipelineParams {
+            denoise: DenoiseParams::low_light(),
+            ..PipelineParams::default()
+        })
+        .map_err(err)?,
+    ];
     for name in &cfg.courses {
         for &light in &cfg.lights {
             let mut judges = vs
@@ -646,7 +734,7 @@ fn run() -> Res<()> {
                 .map(|&v| Judge::new(v, 200, 150))
                 .collect::<Res<Vec<_>>>()?;
             for seed in 1..=cfg.seeds {
-                run_trial(&cfg, name, light, seed, &mut judges, &mut check, &mut sigs)?;
+                run_trial(&cfg, name, light, seed, &mut judges, &mut checks, &mut sigs)?;
             }
             frozen.insert(
                 (name.clone(), light),

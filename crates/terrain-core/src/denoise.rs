@@ -40,6 +40,7 @@
 
 use crate::error::{Error, Result};
 use crate::frame::{GrayImage, GrayView};
+use crate::ground::GroundSignature;
 use crate::simd::Dispatch;
 
 /// A denoising filter (see the module docs for borders and rounding).
@@ -151,7 +152,25 @@ pub struct DenoiseParams {
     /// Second test: the sensor noise of the ground window ([`noise_sigma`]) is at least this
     /// fraction of the ground mean (finite, `>= 0`; 0 skips the measurement).
     pub min_relative_noise: f64,
+    /// Temporal smoothing of the filtered frames: the time constant, in frames, of an
+    /// exponential moving average ([`FrameAverage`]) over the consecutive frames the rule
+    /// filters; a power of two in `1..=`[`MAX_TEMPORAL_FRAMES`], 1 for none. A stalled rover's
+    /// view is static, so averaging cuts its noise by a factor `sqrt(2k - 1)` for `k`
+    /// frames (2.6 at 4) without blurring it; a moving rover's view lags by about `k` frames,
+    /// far less than the detector's `tau`. The average restarts at the first filtered frame
+    /// after an unfiltered one, and when the frame size changes or the detector is reset.
+    pub temporal_frames: u32,
+    /// On the frames the rule filters, judge as [`DetectorParams::require_landmarks`] does: a
+    /// scene with a horizon but no landmark in either frame is `Unknown`, not `Stuck`. In dim
+    /// light with a light carried by the rover, the "horizon" the search finds is where that
+    /// light fades out, which moves with the rover and does not tell motion from standstill.
+    ///
+    /// [`DetectorParams::require_landmarks`]: crate::motion::DetectorParams::require_landmarks
+    pub require_landmarks: bool,
 }
+
+/// The largest [`DenoiseParams::temporal_frames`].
+pub const MAX_TEMPORAL_FRAMES: u32 = 64;
 
 impl Default for DenoiseParams {
     fn default() -> Self {
@@ -159,21 +178,39 @@ impl Default for DenoiseParams {
             filter: Denoise::Box3,
             min_relative_std: 0.14,
             min_relative_noise: 0.08,
+            temporal_frames: 1,
+            require_landmarks: false,
         }
     }
 }
 
 impl DenoiseParams {
+    /// The rule for dim light with a light carried by the rover, measured on the twin's 5 %
+    /// (rover-sim's README, "Glowstick light"): [`DenoiseParams::default`]'s 3x3 box on noisy
+    /// frames, averaged over 8 frames ([`DenoiseParams::temporal_frames`]), and landmarks
+    /// required on those frames ([`DenoiseParams::require_landmarks`]). On frames that are not
+    /// noisy (the twin's 50 % and 100 %) it does nothing.
+    pub fn low_light() -> Self {
+        DenoiseParams {
+            temporal_frames: 8,
+            require_landmarks: true,
+            ..DenoiseParams::default()
+        }
+    }
+
     /// No denoising (the thesis).
     pub fn off() -> Self {
         DenoiseParams {
             filter: Denoise::Off,
             min_relative_std: 0.0,
             min_relative_noise: 0.0,
+            temporal_frames: 1,
+            require_landmarks: false,
         }
     }
 
-    /// Errors unless both fractions are finite and `>= 0`.
+    /// Errors unless both fractions are finite and `>= 0` and `temporal_frames` is a power of
+    /// two in `1..=`[`MAX_TEMPORAL_FRAMES`].
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [
             ("min_relative_std", self.min_relative_std),
@@ -182,6 +219,14 @@ impl DenoiseParams {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::param(name, v, "must be finite and >= 0"));
             }
+        }
+        let k = self.temporal_frames;
+        if !(k.is_power_of_two() && k <= MAX_TEMPORAL_FRAMES) {
+            return Err(Error::param(
+                "temporal_frames",
+                k,
+                "must be 1, 2, 4, 8, 16, 32 or 64 frames",
+            ));
         }
         Ok(())
     }
@@ -240,6 +285,117 @@ pub fn noise_sigma(view: GrayView<'_>, first: usize) -> Option<f64> {
     }
     let n = ((w - 2) * (h - first - 2)) as f64;
     Some((std::f64::consts::FRAC_PI_2).sqrt() * sum as f64 / (6.0 * n))
+}
+
+/// An exponential moving average of frames, in 8.8 fixed point (integer-exact): each
+/// [`FrameAverage::smooth`] call moves every pixel's average `1 / k` of the way to the new
+/// frame, `avg += (frame - avg) / k` rounded to the nearest 1/256 grey level (halves up), and
+/// writes the average, rounded to whole grey levels (halves up), back into the frame. The
+/// frame's ground signature is averaged alongside (mean and standard deviation, in floating
+/// point, `avg += (x - avg) / k`): the thresholds keep the level of one frame's spread `s_g`
+/// (the average's own spread shrinks with its noise and would move the horizon test's bound
+/// `A_g - s_g`), without its jitter from frame to frame (which, against pixels that no longer
+/// jitter, would switch whole rows of the horizon test at once). The first frame after
+/// [`FrameAverage::new`], [`FrameAverage::reset`] or a change of size starts the average: it
+/// and its signature come back unchanged.
+///
+/// On a static view with white noise of standard deviation `sigma`, the average's noise
+/// settles at `sigma * sqrt(1 / (2k - 1))`: `sigma / 2.6` for `k` = 4, `sigma / 3.9` for 8.
+/// Its buffer (two bytes a pixel) is allocated by the first frame of a size, never after.
+///
+/// ```
+/// use terrain_core::denoise::FrameAverage;
+/// use terrain_core::frame::GrayImage;
+/// use terrain_core::ground::GroundSignature;
+/// let mut avg = FrameAverage::new();
+/// let sig = |mean, std| GroundSignature { mean, std, count: 12 };
+/// let mut frame = GrayImage::filled(4, 3, 40)?;
+/// // The first frame starts the average.
+/// assert_eq!(avg.smooth(&mut frame, &sig(40.0, 2.0), 4)?, sig(40.0, 2.0));
+/// assert_eq!(frame.get(0, 0), Some(40));
+/// let mut frame = GrayImage::filled(4, 3, 80)?;
+/// assert_eq!(avg.smooth(&mut frame, &sig(80.0, 6.0), 4)?, sig(50.0, 3.0));
+/// assert_eq!(frame.get(0, 0), Some(50)); // 40 + (80 - 40) / 4
+/// # Ok::<(), terrain_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct FrameAverage {
+    /// Per pixel, the average times 256.
+    acc: Vec<u16>,
+    /// The size of the averaged frames; `(0, 0)` before the first.
+    size: (usize, usize),
+    /// Frames averaged since the start.
+    frames: u64,
+    /// The averaged signature's mean and standard deviation.
+    mean: f64,
+    std: f64,
+}
+
+impl FrameAverage {
+    /// An empty average (the next frame starts it).
+    pub fn new() -> Self {
+        FrameAverage::default()
+    }
+
+    /// Forgets the average: the next frame starts it again.
+    pub fn reset(&mut self) {
+        self.frames = 0;
+    }
+
+    /// How many frames the average holds since it started (0 after a reset).
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Adds `frame`, whose ground signature is `signature`, to the average with time constant
+    /// `k` frames, replaces the frame by the average and returns the averaged signature (its
+    /// `count` is `signature`'s). `k` must be a power of two in `1..=`[`MAX_TEMPORAL_FRAMES`]
+    /// (1: the frame itself), else [`Error::Param`], and the signature valid
+    /// ([`GroundSignature::validate`]).
+    pub fn smooth(
+        &mut self,
+        frame: &mut GrayImage,
+        signature: &GroundSignature,
+        k: u32,
+    ) -> Result<GroundSignature> {
+        if !(k.is_power_of_two() && k <= MAX_TEMPORAL_FRAMES) {
+            return Err(Error::param(
+                "temporal_frames",
+                k,
+                "must be 1, 2, 4, 8, 16, 32 or 64 frames",
+            ));
+        }
+        signature.validate()?;
+        let size = (frame.width(), frame.height());
+        let px = frame.as_raw_mut();
+        if self.frames == 0 || size != self.size || self.acc.len() != px.len() {
+            self.acc.clear();
+            self.acc.extend(px.iter().map(|&p| u16::from(p) << 8));
+            self.size = size;
+            self.frames = 1;
+            self.mean = signature.mean;
+            self.std = signature.std;
+            return Ok(*signature);
+        }
+        let w = 1.0 / f64::from(k);
+        self.mean += (signature.mean - self.mean) * w;
+        self.std += (signature.std - self.std) * w;
+        let shift = k.trailing_zeros();
+        let half = (1i32 << shift) >> 1;
+        for (a, p) in self.acc.iter_mut().zip(px.iter_mut()) {
+            // |step| <= |target - avg|, so the average stays between the frames' values.
+            let d = (i32::from(*p) << 8) - i32::from(*a);
+            let next = i32::from(*a) + ((d + half) >> shift);
+            *a = next as u16;
+            *p = ((next + 128) >> 8) as u8;
+        }
+        self.frames += 1;
+        Ok(GroundSignature {
+            mean: self.mean,
+            std: self.std,
+            count: signature.count,
+        })
+    }
 }
 
 /// Filters `src` into `dst` with `filter` at the default dispatch level ([`Dispatch::Auto`]).
@@ -731,6 +887,152 @@ mod x86 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A seeded stream of bytes (SplitMix64).
+    fn bytes(seed: u64, n: usize) -> Vec<u8> {
+        let mut rng = crate::synth::Rng::new(seed);
+        (0..n).map(|_| (rng.next_u64() >> 56) as u8).collect()
+    }
+
+    fn sig(mean: f64, std: f64) -> GroundSignature {
+        GroundSignature {
+            mean,
+            std,
+            count: 100,
+        }
+    }
+
+    /// The average equals the rational recurrence `avg += (x - avg) / k` computed in i64
+    /// with round-half-up at 1/256, on random frames, for every `k`; it stays within the
+    /// range of the frames averaged.
+    #[test]
+    fn frame_average_equals_the_reference_recurrence() {
+        for k in [1u32, 2, 4, 8, 16, 32, 64] {
+            let (w, h) = (13, 7);
+            let mut avg = FrameAverage::new();
+            let mut reference: Vec<i64> = Vec::new();
+            let (mut lo, mut hi) = (vec![255u8; w * h], vec![0u8; w * h]);
+            for f in 0..40u64 {
+                // Frames of a narrow random band, now and then a full-range one.
+                let raw = bytes(f * 7 + u64::from(k), w * h);
+                let px: Vec<u8> = if f % 9 == 4 {
+                    raw
+                } else {
+                    raw.iter().map(|&b| 100 + b % 16).collect()
+                };
+                let mut frame = GrayImage::from_vec(w, h, px.clone()).unwrap();
+                avg.smooth(&mut frame, &sig(30.0, 2.0), k).unwrap();
+                if f == 0 {
+                    reference = px.iter().map(|&p| i64::from(p) << 8).collect();
+                } else {
+                    for (r, &p) in reference.iter_mut().zip(&px) {
+                        let d = (i64::from(p) << 8) - *r;
+                        *r += (d + i64::from(k / 2)).div_euclid(i64::from(k));
+                    }
+                }
+                for i in 0..w * h {
+                    lo[i] = lo[i].min(px[i]);
+                    hi[i] = hi[i].max(px[i]);
+                    let want = ((reference[i] + 128) >> 8) as u8;
+                    assert_eq!(frame.as_raw()[i], want, "k {k} frame {f} pixel {i}");
+                    assert!((lo[i]..=hi[i]).contains(&want));
+                }
+            }
+            assert_eq!(avg.frames(), 40);
+        }
+    }
+
+    /// On a static frame with white noise, the average's noise settles near
+    /// `sigma / sqrt(2k - 1)`; the signature's mean and spread are averaged alongside.
+    #[test]
+    fn frame_average_cuts_static_noise_by_sqrt_2k_minus_1() {
+        let (w, h) = (64, 64);
+        for k in [4u32, 8] {
+            let mut avg = FrameAverage::new();
+            let mut frame = GrayImage::new(w, h).unwrap();
+            let mut last = sig(0.0, 0.0);
+            for f in 0..200u64 {
+                // Uniform noise in 100 +- 12: sigma 12 / sqrt(3) = 6.93.
+                let px: Vec<u8> = bytes(f + 1, w * h).iter().map(|&b| 88 + b % 25).collect();
+                frame = GrayImage::from_vec(w, h, px).unwrap();
+                let s = if f % 2 == 0 {
+                    sig(29.0, 5.0)
+                } else {
+                    sig(31.0, 7.0)
+                };
+                last = avg.smooth(&mut frame, &s, k).unwrap();
+            }
+            let n = (w * h) as f64;
+            let mean = frame.as_raw().iter().map(|&p| f64::from(p)).sum::<f64>() / n;
+            let var = frame
+                .as_raw()
+                .iter()
+                .map(|&p| (f64::from(p) - mean).powi(2))
+                .sum::<f64>()
+                / n;
+            let want = 6.93 / (2.0 * f64::from(k) - 1.0).sqrt();
+            // Rounding to whole grey levels adds 1/12 of variance.
+            let got = (var - 1.0 / 12.0).max(0.0).sqrt();
+            assert!((got / want - 1.0).abs() < 0.15, "k {k}: {got} vs {want}");
+            assert!((mean - 100.0).abs() < 0.5, "{mean}");
+            assert!(
+                (last.mean - 30.0).abs() < 1.0 && (last.std - 6.0).abs() < 1.0,
+                "{last:?}"
+            );
+            assert_eq!(last.count, 100);
+        }
+    }
+
+    #[test]
+    fn frame_average_restarts_after_a_reset_or_a_new_size_and_refuses_bad_k() {
+        let mut avg = FrameAverage::new();
+        let mut a = GrayImage::filled(8, 4, 40).unwrap();
+        avg.smooth(&mut a, &sig(40.0, 1.0), 8).unwrap();
+        let mut b = GrayImage::filled(8, 4, 200).unwrap();
+        assert_eq!(
+            avg.smooth(&mut b, &sig(200.0, 3.0), 8).unwrap(),
+            sig(60.0, 1.25)
+        );
+        assert_eq!(b.get(3, 2), Some(60));
+        avg.reset();
+        assert_eq!(avg.frames(), 0);
+        let mut c = GrayImage::filled(8, 4, 200).unwrap();
+        assert_eq!(
+            avg.smooth(&mut c, &sig(200.0, 3.0), 8).unwrap(),
+            sig(200.0, 3.0)
+        );
+        assert_eq!(c.get(0, 0), Some(200));
+        // A new size starts again too.
+        let mut d = GrayImage::filled(4, 8, 10).unwrap();
+        avg.smooth(&mut d, &sig(10.0, 3.0), 8).unwrap();
+        assert_eq!((d.get(0, 0), avg.frames()), (Some(10), 1));
+        for k in [0, 3, 12, 65, 128] {
+            let e = avg.smooth(&mut d, &sig(10.0, 3.0), k).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    Error::Param {
+                        name: "temporal_frames",
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            let p = DenoiseParams {
+                temporal_frames: k,
+                ..DenoiseParams::default()
+            };
+            assert!(matches!(
+                p.validate(),
+                Err(Error::Param {
+                    name: "temporal_frames",
+                    ..
+                })
+            ));
+        }
+        assert!(avg.smooth(&mut d, &sig(f64::NAN, 3.0), 8).is_err());
+        assert_eq!(avg.frames(), 1, "refused frames are not averaged");
+    }
 
     #[test]
     fn div9_magic_is_exact_on_every_box_sum() {

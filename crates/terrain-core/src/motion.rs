@@ -527,13 +527,9 @@ impl ImmobilityDetector {
         self.last_stored = None;
     }
 
-    /// Judges one frame against the reference `tau` seconds earlier, then stores its summary.
-    ///
-    /// Errors (and leaves the detector unchanged) when the timestamp is not finite or goes
-    /// backwards ([`Error::Timestamp`]), or the features are out of range ([`Error::Param`]: see
-    /// [`GroundSignature::validate`]; landmark centroids must be finite).
-    pub fn update(&mut self, features: &FrameFeatures<'_>) -> Result<Verdict> {
-        let t = features.timestamp;
+    /// Errors ([`Error::Timestamp`]) when [`ImmobilityDetector::update`] would refuse the
+    /// timestamp `t`: not finite, or earlier than the last frame's.
+    pub fn check_timestamp(&self, t: f64) -> Result<()> {
         if !t.is_finite() {
             return Err(Error::Timestamp {
                 timestamp: t,
@@ -543,9 +539,21 @@ impl ImmobilityDetector {
         if self.last_timestamp.is_some_and(|last| t < last) {
             return Err(Error::Timestamp {
                 timestamp: t,
-                reason: "timestamps must not decrease",
+                reason: "timestamps must not decrease (after a clock jump, or between two recordings, \
+                         reset the detector first)",
             });
         }
+        Ok(())
+    }
+
+    /// Judges one frame against the reference `tau` seconds earlier, then stores its summary.
+    ///
+    /// Errors (and leaves the detector unchanged) when the timestamp is not finite or goes
+    /// backwards ([`Error::Timestamp`]), or the features are out of range ([`Error::Param`]: see
+    /// [`GroundSignature::validate`]; landmark centroids must be finite).
+    pub fn update(&mut self, features: &FrameFeatures<'_>) -> Result<Verdict> {
+        let t = features.timestamp;
+        self.check_timestamp(t)?;
         validate_features(features)?;
         self.summarize(features);
         self.last_timestamp = Some(t);

@@ -10,14 +10,16 @@
 //! exactly (the tests check it on every dispatch level).
 
 use crate::camera::CameraModel;
-use crate::denoise::{Denoise, DenoiseParams, denoise_dispatch};
+use crate::denoise::{Denoise, DenoiseParams, FrameAverage, denoise_dispatch};
 use crate::error::Result;
 use crate::frame::{GrayImage, GrayView, LabelImage};
 use crate::fused::{ground_signature_walking, scan_ground};
 use crate::ground::{GroundParams, GroundSignature, ground_signature_with};
 use crate::horizon::{Horizon, HorizonParams};
 use crate::landmarks::{LANDMARK, LandmarkParams, landmark_display_with};
-use crate::motion::{DetectorParams, FrameFeatures, ImmobilityDetector, Verdict, VerdictKind};
+use crate::motion::{
+    Check, DetectorParams, FrameFeatures, ImmobilityDetector, UnknownReason, Verdict, VerdictKind,
+};
 use crate::regions::{Region, RegionParams, RegionScratch, label_runs};
 use crate::simd::{Dispatch, Kernels};
 use std::sync::{Mutex, OnceLock};
@@ -42,7 +44,9 @@ pub struct PipelineParams {
     /// noisy ([`DenoiseParams::filter_for`]), the filtered frame gives the signature, the
     /// horizon, the landmarks, the regions' grey means and the display image. Default:
     /// [`DenoiseParams::off`] (the thesis); [`DenoiseParams::default`] is the rule measured on
-    /// the twin (a 3x3 box on its 5 % light frames, never on 50 % and 100 %).
+    /// the twin (a 3x3 box on its 5 % light frames, never on 50 % and 100 %). With
+    /// [`DenoiseParams::temporal_frames`] above 1 the filtered frame is then averaged with
+    /// the filtered frames before it (a [`FrameAverage`]) before it feeds those stages.
     pub denoise: DenoiseParams,
     /// Keep the thesis's display image (Figure 8d) of each frame: one more pass per frame.
     pub display_image: bool,
@@ -105,6 +109,9 @@ pub struct Pipeline {
     spare_labels: Option<LabelImage>,
     /// The filtered frame, when the last frame was denoised.
     denoised: Option<GrayImage>,
+    /// The moving average of the consecutive filtered frames
+    /// ([`DenoiseParams::temporal_frames`]).
+    average: FrameAverage,
     scratch: RegionScratch,
     report: FrameReport,
     valid: bool,
@@ -123,6 +130,7 @@ impl Clone for Pipeline {
             labels: self.labels.clone(),
             spare_labels: None,
             denoised: self.denoised.clone(),
+            average: self.average.clone(),
             scratch: self.scratch.clone(),
             report: self.report.clone(),
             valid: self.valid,
@@ -152,6 +160,7 @@ impl Pipeline {
             labels: None,
             spare_labels: None,
             denoised: None,
+            average: FrameAverage::new(),
             scratch: RegionScratch::default(),
             report: FrameReport {
                 timestamp: 0.0,
@@ -191,9 +200,11 @@ impl Pipeline {
     }
 
     /// Forgets the detector's history (after a reconfiguration): verdicts are `Unknown` until a
-    /// frame `tau` old exists again.
+    /// frame `tau` old exists again. The temporal average of denoised frames
+    /// ([`DenoiseParams::temporal_frames`]) starts again too.
     pub fn reset_detector(&mut self) {
         self.detector.reset();
+        self.average.reset();
     }
 
     /// Processes one frame taken at `timestamp` (seconds, the caller's clock: finite and
@@ -225,9 +236,21 @@ impl Pipeline {
             Some(buf) if filter != Denoise::Off => {
                 denoise_dispatch(view, buf, filter, self.dispatch)?;
                 signature = ground_signature_with(buf.view(), &p.ground, kernels)?;
+                if p.denoise.temporal_frames > 1 {
+                    // A frame the detector would refuse is dropped before it joins the average.
+                    self.detector.check_timestamp(timestamp)?;
+                    // The signature is the filtered frames' averaged, not the average's own.
+                    signature = self
+                        .average
+                        .smooth(buf, &signature, p.denoise.temporal_frames)?;
+                }
                 buf.view()
             }
-            _ => view,
+            _ => {
+                // An unfiltered frame ends the run of filtered ones the average spans.
+                self.average.reset();
+                view
+            }
         };
         let horizon_test = p.horizon.pixel_test(&signature)?;
         let min_count = p.horizon.min_count(w)?;
@@ -270,12 +293,21 @@ impl Pipeline {
             labels,
         );
         self.size = (w, h);
-        let verdict = self.detector.update(&FrameFeatures {
+        let mut verdict = self.detector.update(&FrameFeatures {
             timestamp,
             signature,
             horizon: horizon_row,
             landmarks: &self.report.regions,
         })?;
+        // In dim light the horizon is where the rover's own light fades: no evidence.
+        if filter != Denoise::Off
+            && p.denoise.require_landmarks
+            && verdict.kind == VerdictKind::Stuck
+            && verdict.evidence.landmarks == Check::Skipped
+        {
+            verdict.kind = VerdictKind::Unknown;
+            verdict.unknown_reason = Some(UnknownReason::NoLandmarks);
+        }
         let r = &mut self.report;
         r.timestamp = timestamp;
         r.signature = signature;
@@ -359,5 +391,185 @@ impl Pipeline {
         } else {
             Some(buffer)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+    use crate::synth::{Scene, SceneParams};
+
+    /// A dim scene as the twin's 5 % light gives it: a ground mean near 30 with a texture of
+    /// +-2 grey levels, dark rocks (12) under a darker backdrop (9), and white sensor noise of
+    /// 6.7 grey levels. `rocks` 0: a bare floor under the backdrop.
+    fn dim_scene(rocks: usize) -> Scene {
+        Scene::new(SceneParams {
+            ground_level: 30,
+            ground_noise: 2.0,
+            sky_level: 9,
+            rock_level: 12,
+            rocks,
+            sensor_noise: 6.7,
+            seed: 1,
+            ..SceneParams::default()
+        })
+        .unwrap()
+    }
+
+    /// Verdicts `[stuck, moving, unknown]` over 12 s at 10 fps of `scene` seen from
+    /// `offset(i)` metres, fresh sensor noise every frame, counted once a reference exists.
+    fn verdicts(scene: &Scene, denoise: DenoiseParams, offset: impl Fn(u64) -> f64) -> [usize; 3] {
+        let mut p = Pipeline::new(PipelineParams {
+            denoise,
+            ..PipelineParams::default()
+        })
+        .unwrap();
+        let mut frame = GrayImage::new(200, 150).unwrap();
+        let mut n = [0; 3];
+        for i in 0..120 {
+            scene.render(offset(i), 1000 + i, &mut frame).unwrap();
+            let v = p.process(frame.view(), i as f64 * 0.1).unwrap().verdict;
+            if v.unknown_reason == Some(UnknownReason::NoReference) {
+                continue;
+            }
+            let k = match v.kind {
+                VerdictKind::Stuck => 0,
+                VerdictKind::Moving => 1,
+                VerdictKind::Unknown => {
+                    assert_eq!(v.unknown_reason, Some(UnknownReason::NoLandmarks));
+                    2
+                }
+            };
+            n[k] += 1;
+        }
+        n
+    }
+
+    fn averaged(k: u32) -> DenoiseParams {
+        DenoiseParams {
+            temporal_frames: k,
+            ..DenoiseParams::default()
+        }
+    }
+
+    /// Standing still in the dim scene: raw, the noise makes landmark regions that come and
+    /// go (never Stuck); filtered frame by frame, the rocks' centroids still jitter past the
+    /// 2 px tolerance on some frames (a Moving verdict breaks the controller's 4 s
+    /// confirmation); averaged over 8 frames, every frame reads Stuck. Driving (1.5 cm a
+    /// frame), every variant reads Moving.
+    #[test]
+    fn averaging_dim_frames_lets_a_stalled_rover_read_stuck() {
+        let scene = dim_scene(24);
+        let still = |_| 0.0;
+        let drive = |i| i as f64 * 0.015;
+        assert_eq!(verdicts(&scene, DenoiseParams::off(), still), [0, 70, 0]);
+        let single = verdicts(&scene, DenoiseParams::default(), still);
+        assert!(single[1] >= 7, "{single:?}");
+        for d in [averaged(8), DenoiseParams::low_light()] {
+            assert_eq!(verdicts(&scene, d, still), [70, 0, 0], "{d:?}");
+            assert_eq!(verdicts(&scene, d, drive), [0, 70, 0], "{d:?}");
+        }
+        assert_eq!(
+            verdicts(&scene, DenoiseParams::default(), drive),
+            [0, 70, 0]
+        );
+    }
+
+    /// Driving over the bare dim floor, the backdrop and the ground mean stay put: with no
+    /// landmark the frames read Stuck although the rover moves. `low_light()` requires
+    /// landmarks on the frames it filters, so they are Unknown; on a well-lit frame (not
+    /// filtered) it changes nothing.
+    #[test]
+    fn dim_frames_without_landmarks_are_unknown() {
+        let scene = dim_scene(0);
+        let drive = |i| i as f64 * 0.015;
+        let loose = verdicts(&scene, averaged(8), drive);
+        assert!(loose[0] >= 60, "{loose:?}");
+        assert_eq!(
+            verdicts(&scene, DenoiseParams::low_light(), drive),
+            [0, 0, 70]
+        );
+        let lit = Scene::new(SceneParams {
+            rocks: 0,
+            ..SceneParams::default()
+        })
+        .unwrap();
+        assert_eq!(
+            verdicts(&lit, DenoiseParams::low_light(), drive),
+            verdicts(&lit, DenoiseParams::off(), drive)
+        );
+    }
+
+    #[test]
+    fn bad_temporal_frames_are_refused_by_name() {
+        for k in [0, 3, 6, 128, u32::MAX] {
+            let params = PipelineParams {
+                denoise: averaged(k),
+                ..PipelineParams::default()
+            };
+            match Pipeline::new(params) {
+                Err(Error::Param { name, .. }) => assert_eq!(name, "temporal_frames"),
+                other => panic!("temporal_frames {k}: {other:?}"),
+            }
+        }
+        for k in [1, 2, 4, 8, 16, 32, 64] {
+            assert!(
+                Pipeline::new(PipelineParams {
+                    denoise: averaged(k),
+                    ..PipelineParams::default()
+                })
+                .is_ok()
+            );
+        }
+    }
+
+    /// A frame refused for its timestamp does not join the average, and a detector reset
+    /// starts the average again: the reports equal a pipeline's that never saw the frame.
+    #[test]
+    fn refused_frames_and_resets_leave_the_average_as_it_should_be() {
+        let scene = dim_scene(24);
+        let params = PipelineParams {
+            denoise: DenoiseParams::low_light(),
+            ..PipelineParams::default()
+        };
+        let (mut a, mut b) = (
+            Pipeline::new(params).unwrap(),
+            Pipeline::new(params).unwrap(),
+        );
+        let frames: Vec<GrayImage> = (0..6)
+            .map(|i| scene.render_image(0.0, 50 + i).unwrap())
+            .collect();
+        for (i, f) in frames.iter().take(3).enumerate() {
+            let t = i as f64 * 0.1;
+            assert_eq!(
+                a.process(f.view(), t).unwrap(),
+                b.process(f.view(), t).unwrap()
+            );
+        }
+        // An odd frame at an earlier time: `a` refuses it, `b` never sees it.
+        let odd = scene.render_image(0.3, 99).unwrap();
+        assert!(matches!(
+            a.process(odd.view(), 0.05),
+            Err(Error::Timestamp { .. })
+        ));
+        let t = 0.3;
+        assert_eq!(
+            a.process(frames[3].view(), t).unwrap(),
+            b.process(frames[3].view(), t).unwrap()
+        );
+        // After a reset the next frame starts the average: as a fresh pipeline's first frame.
+        a.reset_detector();
+        let mut fresh = Pipeline::new(params).unwrap();
+        let (ra, rf) = (
+            a.process(frames[4].view(), 0.4).unwrap().clone(),
+            fresh.process(frames[4].view(), 0.4).unwrap().clone(),
+        );
+        assert_eq!(ra, rf);
+        // Without the reset, `b` averages frame 4 with the frames before it.
+        assert_ne!(
+            b.process(frames[4].view(), 0.4).unwrap().regions,
+            rf.regions
+        );
     }
 }

@@ -152,6 +152,39 @@ fn pipeline_denoising_every_frame_allocates_nothing_once_warm() {
 }
 
 #[test]
+fn pipeline_averaging_dim_frames_allocates_nothing_once_warm() {
+    // `DenoiseParams::low_light()` on every frame (thresholds 0), the average restarted by
+    // detector resets now and then: its buffer is kept from the first frame on.
+    let params = PipelineParams {
+        denoise: DenoiseParams {
+            min_relative_std: 0.0,
+            min_relative_noise: 0.0,
+            ..DenoiseParams::low_light()
+        },
+        ..PipelineParams::default()
+    };
+    let frames = frames(200, 150, 60);
+    let mut p = Pipeline::new(params).unwrap();
+    let mut t = 0.0;
+    for f in &frames {
+        t += 0.1;
+        p.process(f.view(), t).unwrap();
+    }
+    let mut regions = 0;
+    let n = allocations(|| {
+        for (i, f) in frames.iter().enumerate() {
+            t += 0.1;
+            if i % 25 == 24 {
+                p.reset_detector();
+            }
+            regions += p.process(f.view(), t).unwrap().regions.len();
+        }
+    });
+    assert!(regions > 0, "the frames must have landmark regions");
+    assert_eq!(n, 0, "process allocated {n} times on the second pass");
+}
+
+#[test]
 fn region_kernels_allocate_nothing_with_a_warm_scratch() {
     let frames = frames(160, 120, 12);
     let mut scratch = RegionScratch::default();

@@ -280,6 +280,7 @@ fn the_rule_filters_noisy_frames_only() {
         filter: Denoise::Median3,
         min_relative_std: 0.0,
         min_relative_noise: 0.0,
+        ..DenoiseParams::default()
     };
     assert_eq!(pick(&always, &flat), Denoise::Median3);
     assert_eq!(pick(&DenoiseParams::off(), &noisy), Denoise::Off);

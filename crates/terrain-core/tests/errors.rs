@@ -221,11 +221,16 @@ fn bad_pipeline_params_and_timestamps() {
         Err(Error::Timestamp { .. })
     ));
     assert!(p.report().is_none() && p.landmark_mask().is_none());
-    assert!(matches!(
-        p.process(img.view(), 0.5),
-        Err(Error::Timestamp { .. })
-    ));
+    let earlier = p.process(img.view(), 0.5).unwrap_err();
+    assert!(matches!(earlier, Error::Timestamp { .. }));
+    // The message says what to do about it.
+    assert!(
+        earlier.to_string().contains("reset the detector"),
+        "{earlier}"
+    );
     assert_eq!(p.process(img.view(), 1.0).unwrap().timestamp, 1.0);
+    p.reset_detector();
+    assert!(p.process(img.view(), 0.5).is_ok());
     assert!(p.report().is_some());
 }
 
