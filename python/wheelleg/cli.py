@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import importlib.metadata
 import json
 import sys
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,8 +32,8 @@ from wheelleg._native import (
     resize_area,
     synth_scene,
 )
-from wheelleg.progress import ProgressBar
-from wheelleg.sources import FrameSource, gray_of, open_source, read_image
+from wheelleg.progress import ProgressBar, is_terminal
+from wheelleg.sources import FrameSource, _quiet_opencv, gray_of, open_source, read_image
 from wheelleg.text import verdict_reason
 
 __all__ = ["THESIS_TABLE_2", "build_parser", "main"]
@@ -117,7 +119,13 @@ def _add_vision_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("vision parameters (thesis defaults)")
     group.add_argument("--size", type=_size, help="resize frames to WxH first (thesis: 200x150)")
     group.add_argument("--mu1", type=float, default=0.5, help="horizon row fraction (default 0.5)")
-    group.add_argument("--mu2", type=float, default=0.8, help="ground fraction (default 0.8)")
+    group.add_argument(
+        "--mu2",
+        type=float,
+        default=0.8,
+        help="dark-pixel threshold, a fraction of the ground's mean grey: horizon and landmark "
+        "pixels are darker than mu2 times it (default 0.8)",
+    )
     group.add_argument(
         "--criterion",
         choices=("darker", "differs"),
@@ -134,11 +142,33 @@ def _add_detector_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--alpha", type=float, default=2.0, help="ground mean change (default 2)")
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's help layout, but a path such as ``crates/rover-hal/...`` is not broken at its
+    hyphens."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
+def version() -> str:
+    """The installed distribution's version (the package metadata), else the module's."""
+    try:
+        return importlib.metadata.version("wheelleg")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+        from wheelleg import __version__
+
+        return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``wheelleg`` command."""
     parser = argparse.ArgumentParser(
         prog="wheelleg",
         description="A wheel-legged rover that sees for itself that it is stuck.",
+        formatter_class=_HelpFormatter,
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {version()}", help="print the version"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
@@ -165,13 +195,23 @@ def build_parser() -> argparse.ArgumentParser:
         description="Prints the verdict timeline (each change of verdict). SOURCE is a camera "
         "index (0), a video file, a stream URL or a folder of images.",
     )
-    watch.add_argument("source", metavar="SOURCE")
+    watch.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="a camera index (0), a video file, a stream URL or a folder of images",
+    )
     watch.add_argument(
         "--fps", type=_positive_float, help="frame rate for timestamps (folders: default 10)"
     )
     watch.add_argument("--out", metavar="DIR", help="write annotated.mp4 (or PNGs) and reports.csv")
     watch.add_argument("--max-frames", type=_positive_int, help="stop after N frames")
-    watch.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    watch.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a progress bar on stderr when the length is known (default: only when stderr is "
+        "a terminal)",
+    )
     _add_vision_options(watch)
     _add_detector_options(watch)
 
@@ -181,7 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Runs the rover from a TOML configuration. Ctrl-C stops the motors and "
         "leaves the legs in the safe pose.",
     )
-    drive.add_argument("--config", required=True, metavar="ROVER.TOML")
+    drive.add_argument(
+        "--config",
+        required=True,
+        metavar="ROVER.TOML",
+        help="the rover configuration (start from crates/rover-hal/examples/rover.toml in the "
+        "repository: every key is commented)",
+    )
     drive.add_argument(
         "--dry-run", action="store_true", help="print the commands instead of sending them"
     )
@@ -275,7 +321,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--lights", type=_name_list, default=None, metavar="5,50", help="levels (5,50,100)"
     )
     experiment.add_argument(
-        "--gaits", type=_name_list, default=["six-leg", "four-leg"], help="(six-leg,four-leg)"
+        "--gaits",
+        type=_name_list,
+        default=["six-leg", "four-leg"],
+        metavar="A,B",
+        help="gaits to run, comma-separated: six-leg, four-leg, ripple (six-leg,four-leg)",
     )
     experiment.add_argument("--threads", type=_positive_int, default=2, help="worker threads (2)")
     experiment.add_argument(
@@ -283,6 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.add_argument("--seed", type=_non_negative_int, default=1, help="first seed (1)")
     experiment.add_argument("--out", default="out", metavar="DIR", help="output folder (out)")
+    for command in sub.choices.values():
+        command.formatter_class = _HelpFormatter
     return parser
 
 
@@ -518,9 +570,8 @@ def _cmd_watch(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         total = source.length
         if args.max_frames is not None and total is not None:
             total = min(total, args.max_frames)
-        bar = stack.enter_context(
-            ProgressBar(None if args.no_progress else total, stream=err, label="watch")
-        )
+        shown = is_terminal(err) if args.progress is None else args.progress
+        bar = stack.enter_context(ProgressBar(total if shown else None, stream=err, label="watch"))
         counts, frames, first_stamp, last_stamp = _watch_loop(
             args, pipeline, source, bar, table, video, out
         )
@@ -730,6 +781,7 @@ def main(
     """Run the ``wheelleg`` command with ``argv`` (default: ``sys.argv[1:]``); the exit code."""
     out = sys.stdout if stdout is None else stdout
     err = sys.stderr if stderr is None else stderr
+    _quiet_opencv()  # before any command imports OpenCV: errors are one line on stderr
     parser = build_parser()
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

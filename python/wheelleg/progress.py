@@ -5,7 +5,18 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
-__all__ = ["ProgressBar"]
+__all__ = ["ProgressBar", "is_terminal"]
+
+
+def is_terminal(stream: TextIO) -> bool:
+    """Whether ``stream`` is an open terminal, where a bar redrawn with ``\\r`` belongs.
+
+    A file, a pipe or a closed stream is not: a log would get one line per redraw.
+    """
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed file
+        return False
 
 
 class ProgressBar:

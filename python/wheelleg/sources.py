@@ -3,7 +3,9 @@
 Every source is an iterator of :class:`Frame` ``(timestamp, image)`` pairs, where ``image`` is what
 the source delivers (an OpenCV BGR ``(H, W, 3)`` array, or a grey ``(H, W)`` array) and
 ``timestamp`` is in seconds. Turn a frame into the grey ``uint8`` view the pipeline takes with
-:func:`gray_of`. OpenCV (``opencv-python-headless``) is imported only when a source needs it.
+:func:`gray_of`. OpenCV (``opencv-python-headless``) is imported only when a source needs it; if
+wheelleg imports it first, its log is set to errors only (``OPENCV_LOG_LEVEL=ERROR``, unless that
+variable is already set), so that a camera that does not open is one error line, not warnings.
 
 Nothing here touches pixels in Python: decoding is OpenCV's, the grey conversion is
 ``wheelleg.to_gray`` (Rust).
@@ -63,8 +65,14 @@ class Frame(NamedTuple):
     image: np.ndarray
 
 
+def _quiet_opencv() -> None:
+    """Before OpenCV is imported: its log to errors only, unless ``OPENCV_LOG_LEVEL`` is set."""
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+
+
 def _cv2() -> Any:
-    """Import OpenCV, or explain how to get it."""
+    """Import OpenCV (its log quietened by :func:`_quiet_opencv`), or explain how to get it."""
+    _quiet_opencv()
     try:
         import cv2
     except ImportError as exc:  # pragma: no cover - depends on the environment

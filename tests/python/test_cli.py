@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
+import importlib.metadata
 import io
 import json
+import os
 import re
 import subprocess
 import sys
@@ -15,7 +18,7 @@ import pytest
 from frames import HORIZON, ROCKS, known_frame
 
 import wheelleg
-from wheelleg.cli import THESIS_TABLE_2, main
+from wheelleg.cli import THESIS_TABLE_2, build_parser, main
 
 cv2 = pytest.importorskip("cv2")
 pytest.importorskip("matplotlib")
@@ -142,7 +145,7 @@ def timeline_of(out: str) -> list[tuple[float, str]]:
 
 
 def test_watch_prints_the_verdict_timeline(video: Path, tmp_path: Path) -> None:
-    code, out, err = run("watch", str(video), "--out", str(tmp_path))
+    code, out, err = run("watch", str(video), "--out", str(tmp_path), "--progress")
     assert code == 0, err
     timeline = timeline_of(out)
     kinds = [kind for _, kind in timeline]
@@ -151,7 +154,7 @@ def test_watch_prints_the_verdict_timeline(video: Path, tmp_path: Path) -> None:
     # the rover stops at 7 s; with tau = 5 s it is judged stuck by 12 s, not before 7 s
     assert 7.0 <= stuck_at <= 12.5, out
     assert "150 frames" in out
-    # the progress bar (the length of a video is known)
+    # the progress bar (the length of a video is known; --progress: stderr is not a terminal)
     assert "150/150 100%" in err
     rows = list(csv.reader((tmp_path / "reports.csv").read_text().splitlines()))
     assert rows[0][:3] == ["frame", "timestamp", "ground_mean"]
@@ -295,3 +298,117 @@ def test_analyze_bad_parameters_exit_2(tmp_path: Path) -> None:
         "analyze", str(tmp_path / "r.png"), "--out", str(tmp_path), "--max-regions", "-1"
     )
     assert code == 2
+
+
+# --- stderr: the progress bar only on a terminal, OpenCV quiet ------------------------------------
+
+
+class Terminal(io.StringIO):
+    """A stderr that says it is a terminal."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def watch_stderr(video: Path, err: io.StringIO, *flags: str) -> str:
+    code = main(
+        ["watch", str(video), "--max-frames", "30", *flags], stdout=io.StringIO(), stderr=err
+    )
+    assert code == 0, err.getvalue()
+    return err.getvalue()
+
+
+def test_watch_draws_no_progress_bar_into_a_file_or_pipe(video: Path) -> None:
+    err = watch_stderr(video, io.StringIO())
+    assert err == ""
+
+
+def test_watch_draws_the_progress_bar_on_a_terminal_unless_told_not_to(video: Path) -> None:
+    err = watch_stderr(video, Terminal())
+    assert "\r" in err
+    assert "30/30 100%" in err
+    assert watch_stderr(video, Terminal(), "--no-progress") == ""
+    forced = watch_stderr(video, io.StringIO(), "--progress")
+    assert "30/30 100%" in forced
+
+
+def watch_camera_0(log_level: str | None) -> list[str]:
+    """The stderr lines of ``wheelleg watch 0`` (no camera there), with ``OPENCV_LOG_LEVEL``
+    unset or set as given."""
+    env = {k: v for k, v in os.environ.items() if k != "OPENCV_LOG_LEVEL"}
+    if log_level is not None:
+        env["OPENCV_LOG_LEVEL"] = log_level
+    result = subprocess.run(
+        [sys.executable, "-m", "wheelleg", "watch", "0", "--max-frames", "1"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+        env=env,
+    )
+    assert result.returncode == 2, result.stderr
+    return result.stderr.splitlines()
+
+
+@pytest.mark.skipif(Path("/dev/video0").exists(), reason="a camera answers at index 0 here")
+def test_a_camera_that_does_not_open_is_one_line_on_stderr() -> None:
+    lines = watch_camera_0(None)
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("wheelleg: error: OpenCV could not open 0")
+    # the user's own log level is kept: OpenCV's V4L2 and FFmpeg back ends then warn first
+    chatty = watch_camera_0("WARNING")
+    assert chatty[-1] == lines[0]
+    if sys.platform == "linux":
+        assert len(chatty) > 1, chatty
+        assert all("WARN" in line for line in chatty[:-1])
+
+
+def test_opencv_s_log_level_is_the_user_s_when_set(monkeypatch: pytest.MonkeyPatch) -> None:
+    from wheelleg import sources
+
+    monkeypatch.setenv("OPENCV_LOG_LEVEL", "INFO")
+    sources._quiet_opencv()
+    assert os.environ["OPENCV_LOG_LEVEL"] == "INFO"
+    monkeypatch.delenv("OPENCV_LOG_LEVEL")
+    sources._quiet_opencv()
+    assert os.environ["OPENCV_LOG_LEVEL"] == "ERROR"
+
+
+# --- --version and --help -------------------------------------------------------------------------
+
+
+def test_version_is_the_package_metadata_s() -> None:
+    code, out, err = run("--version")
+    assert code == 0, err
+    assert out == f"wheelleg {importlib.metadata.version('wheelleg')}\n"
+
+
+def all_parsers(parser: argparse.ArgumentParser) -> list[tuple[str, argparse.ArgumentParser]]:
+    found = [(parser.prog, parser)]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found.extend(all_parsers(sub))
+    return found
+
+
+def test_every_argument_has_help_text_beyond_its_default() -> None:
+    parsers = all_parsers(build_parser())
+    assert len(parsers) == 7  # wheelleg and its six commands
+    for prog, parser in parsers:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                continue
+            name = "/".join(action.option_strings) or action.dest
+            text = action.help or ""
+            # "(six-leg,four-leg)" alone says the default, not what the option is
+            assert re.sub(r"\([^)]*\)", "", text).strip(), f"{prog} {name} has no help text"
+
+
+def test_help_texts_say_what_the_arguments_are() -> None:
+    watch = dict(all_parsers(build_parser()))["wheelleg watch"].format_help()
+    assert "a camera index (0), a video file, a stream URL or a folder of images" in " ".join(
+        watch.split()
+    )
+    drive = dict(all_parsers(build_parser()))["wheelleg drive"].format_help()
+    assert "crates/rover-hal/examples/rover.toml" in drive  # not broken at its hyphen

@@ -180,8 +180,9 @@ def test_module_doc_examples_run(module: str) -> None:
 
 @pytest.mark.parametrize("stub", ["__init__.pyi", "emulator.pyi"])
 def test_every_stub_constructor_documents_its_parameters(stub: str) -> None:
-    """``help()`` does not show the Rust constructors' docs, so editors get them from the stubs:
-    each ``__new__`` has a docstring that names every parameter."""
+    """Editors show the stubs: the docstring of each class with a ``__new__`` names every
+    parameter of it. (pyo3 gives every ``__new__`` CPython's generic docstring, so the
+    parameters are in the class docstring, at run time as in the stubs: test_help.py.)"""
     tree = ast.parse((STUBS / stub).read_text(encoding="utf-8"))
     checked = 0
     for cls in (node for node in tree.body if isinstance(node, ast.ClassDef)):
@@ -190,10 +191,10 @@ def test_every_stub_constructor_documents_its_parameters(stub: str) -> None:
                 continue
             args = fn.args
             names = [a.arg for a in [*args.posonlyargs, *args.args, *args.kwonlyargs]][1:]
-            doc = ast.get_docstring(fn) or ""
-            assert doc, f"{cls.name}.__new__ has no docstring"
-            missing = [n for n in names if f"``{n}``" not in doc]
-            assert not missing, f"{cls.name}.__new__ does not describe {missing}"
+            doc = ast.get_docstring(cls) or ""
+            assert doc, f"{cls.name} has no docstring"
+            missing = [n for n in names if f"`{n}`" not in doc]
+            assert not missing, f"{cls.name}'s docstring does not describe {missing}"
             checked += 1
     assert checked > 0
 

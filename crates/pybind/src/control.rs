@@ -50,7 +50,7 @@ pub struct PyGait {
 
 #[pymethods]
 impl PyGait {
-    /// A built-in gait: `"six-leg"` (the thesis's Appendix A), `"four-leg"`, `"ripple"`.
+    /// The built-in gait `name`: `"six-leg"` (the thesis's Appendix A), `"four-leg"`, `"ripple"`.
     #[staticmethod]
     fn builtin(py: Python<'_>, name: &str) -> PyResult<Self> {
         let g = BuiltinGait::from_name(name).ok_or_else(|| {
@@ -70,7 +70,7 @@ impl PyGait {
         BuiltinGait::ALL.iter().map(|g| g.name()).collect()
     }
 
-    /// A gait from the text of a gait TOML file.
+    /// A gait from `text`, the text of a gait TOML file.
     #[staticmethod]
     fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
         guard(|| {
@@ -326,7 +326,7 @@ impl PyRoverConfig {
     }
 
     /// The pose to send after connecting, `[(channel, pulse_us), ...]`: `[servo.home]` if
-    /// given, else the gait's initial pose.
+    /// given, else the initial pose of `gait`.
     fn home_targets(&self, py: Python<'_>, gait: PyRef<'_, PyGait>) -> PyResult<Vec<(u8, u16)>> {
         let t = self
             .inner
@@ -476,6 +476,26 @@ fn actions(v: Vec<Action>) -> Vec<PyAction> {
 /// The reconfiguration controller (thesis Figure 6): verdicts and the time in, wheel and leg
 /// actions out. Sans-io: it reads no clock and touches no device; times are the caller's
 /// seconds. Call `start(now)` first, then `on_verdict` for each verdict and `tick` regularly.
+///
+/// A controller walking with `gait` (a `Gait`); the defaults are rover-hal's. Bad values raise
+/// `ConfigError`.
+///
+/// - `max_deployments`: consecutive deployments without regained mobility before giving up;
+///   `drive_speed`: the wheel duty in [-1, 1] while driving.
+/// - `stop_settle_s`: seconds between stopping the wheels and the first leg pose; `settle_s`:
+///   seconds after starting and after a leg cycle during which verdicts are ignored.
+/// - `leg_cycles_per_deployment`: leg cycles per deployment (the thesis's Java: 3);
+///   `escalation_cycles`: a deployment after failed ones plays up to this many more leg
+///   cycles, one more per failure.
+/// - `drive_refresh_s`: repeat the drive action this often, for the motors' watchdog.
+/// - `confirm_stuck_s`: the legs deploy once Stuck verdicts have held this long (0: at the
+///   first, as the thesis).
+/// - `restall_window_s`: Stuck again this soon after the legs retracted (no Moving verdict
+///   since) is a re-stall, which confirms after `restall_confirm_s` (`restall_window_s = 0`
+///   turns the rule off).
+/// - `mobility_confirm_s`: after a deployment, Moving verdicts must hold this long, with no
+///   Stuck or Unknown verdict between them, for mobility to count as regained (the failure
+///   count reset, the re-stall rule off); 0 lets the first Moving verdict count.
 #[pyclass(module = "wheelleg._native", name = "ReconfigController")]
 pub struct PyReconfigController {
     inner: ReconfigController,
@@ -491,16 +511,8 @@ const _: () = assert!(rover_hal::reconfig::DEFAULT_MOBILITY_CONFIRM_S == 2.0);
 
 #[pymethods]
 impl PyReconfigController {
-    /// A controller walking with `gait`; the defaults are rover-hal's (`drive_speed` 0.5,
-    /// 2 s settle times, at most 8 deployments before giving up, legs deployed once Stuck
-    /// verdicts have held for `confirm_stuck_s` = 4 s; 0 deploys on the first, as the thesis).
-    /// A re-stall (Stuck again within `restall_window_s` = 8 s of a retraction, no Moving
-    /// verdict since) confirms after `restall_confirm_s` = 2 s; `restall_window_s = 0` turns
-    /// that off. After a deployment, mobility counts as regained (the failure count reset, the
-    /// re-stall rule off) only once Moving verdicts have held for `mobility_confirm_s` = 2 s
-    /// with no Stuck or Unknown verdict between them; 0 lets the first Moving verdict count.
-    /// `escalation_cycles` (default 0) lets a deployment after failed ones play up to that
-    /// many more leg cycles, one more per failure.
+    /// A controller (its parameters are described in the class's doc comment: pyo3 drops this
+    /// one).
     #[new]
     #[pyo3(signature = (
         gait, max_deployments = 8, drive_speed = 0.5, *, stop_settle_s = 2.0, settle_s = 2.0,
@@ -562,7 +574,7 @@ impl PyReconfigController {
         })
     }
 
-    /// Feeds a verdict of the detector; returns the actions to carry out, in order.
+    /// Feeds `verdict`, the detector's; returns the actions to carry out, in order.
     fn on_verdict(
         &mut self,
         py: Python<'_>,

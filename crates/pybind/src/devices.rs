@@ -346,12 +346,14 @@ macro_rules! device_class {
                 })
             }
 
-            /// Signed duty of each side in [-1, 1] (anything else, or NaN, is refused).
+            /// Sets the signed duty of each side, `left` and `right`, in [-1, 1] (anything else,
+            /// or NaN, is refused).
             fn set_duty(&self, py: Python<'_>, left: f32, right: f32) -> PyResult<()> {
                 self.dev.with(py, |d| d.set_duty(left, right))
             }
 
-            /// Signed speed of each side in encoder counts per second.
+            /// Sets the signed speed of each side, `left` and `right`, in encoder counts per
+            /// second.
             fn set_speed(&self, py: Python<'_>, left: i32, right: i32) -> PyResult<()> {
                 self.dev.with(py, |d| d.set_speed(left, right))
             }
@@ -453,15 +455,19 @@ macro_rules! device_class {
 device_class! {
     /// A Lynxmotion SSC-32 servo controller on a serial port.
     ///
+    /// Opens the SSC-32 at `port` (e.g. `"/dev/ttyUSB0"`) at `baud` (its jumpers: 2400, 9600,
+    /// 38400 or 115200). `limits`: `{channel: (min_us, max_us)}` (None: 500-2500 us on all 32
+    /// channels; a channel missing from a dict is disabled). `home`: the known pose,
+    /// `{channel: pulse_us}`. Raises `DeviceError` if the port cannot be opened.
+    ///
     /// Every target is checked against `limits` before anything is sent. The board ignores the
     /// move time on a channel's first command, so a timed move to a channel with no known
     /// position is preceded by the `home` pose (untimed), or refused when `home` does not cover
     /// it: send a first untimed move (`duration_s=0`) or give `home`. The board reports
     /// `positions` in steps of 10 us.
     servo PySsc32 = "Ssc32" (Ssc32<TTYPort>) {
-        /// Opens the SSC-32 at `port` (e.g. `"/dev/ttyUSB0"`) at `baud`. `limits`:
-        /// `{channel: (min_us, max_us)}` (None: 500-2500 us on all 32 channels; a channel
-        /// missing from a dict is disabled). `home`: the known pose, `{channel: pulse_us}`.
+        /// Opens the SSC-32 (its parameters are described in the class's doc comment: pyo3
+        /// drops this one).
         #[new]
         #[pyo3(signature = (port, baud = 9600, limits = None, *, home = None))]
         fn py_new(
@@ -489,13 +495,20 @@ device_class! {
 device_class! {
     /// A Pololu Maestro servo controller on a serial port (its USB command port or TTL serial).
     ///
+    /// Opens the Maestro at `port` at `baud`. `protocol`: `"compact"` (default) or `"pololu"`
+    /// (addressed to `device`, its device number, 0-127: needed when several devices share a
+    /// line); `crc`: as set in the device's serial settings. `limits`:
+    /// `{channel: (min_us, max_us)}` (None: 500-2500 us on all 24 channels; a channel missing
+    /// from a dict is disabled); `home`: the known pose, `{channel: pulse_us}`;
+    /// `multiple_targets`: send a group move as one "set multiple targets" command (False: one
+    /// "set target" per channel, for the Micro Maestro 6, which lacks it). Raises
+    /// `DeviceError` if the port cannot be opened.
+    ///
     /// A group move over a duration gives every channel the speed that makes them all arrive
-    /// together. `protocol="compact"` (default) or `"pololu"` (addressed to `device`, needed
-    /// when several devices share a line); `crc` must match the device's serial settings.
+    /// together.
     servo PyMaestro = "Maestro" (Maestro<TTYPort>) {
-        /// Opens the Maestro at `port` at `baud`. `limits`: `{channel: (min_us, max_us)}`
-        /// (None: 500-2500 us on all 24 channels); `home`: the known pose,
-        /// `{channel: pulse_us}`.
+        /// Opens the Maestro (its parameters are described in the class's doc comment: pyo3
+        /// drops this one).
         #[new]
         #[pyo3(signature = (
             port, baud = 9600, device = 12, crc = false, limits = None, *, protocol = "compact",
@@ -551,9 +564,14 @@ device_class! {
     /// A Basicmicro RoboClaw motor controller (packet serial) on a serial port. Writes are
     /// acknowledged, reads CRC-checked; the device's own serial timeout (`timeout_s`) stops the
     /// motors if the host goes quiet.
+    ///
+    /// Opens the RoboClaw at `port` at `baud` (as set on the board), packet serial `address`
+    /// 0x80-0x87, and arms its serial timeout of `timeout_s` seconds (0 disables it: not
+    /// recommended). Raises `DeviceError` if the port cannot be opened or the board does not
+    /// answer.
     motor PyRoboClaw = "RoboClaw" (RoboClaw<TTYPort>)
-    /// Opens the RoboClaw at `port` at `baud`, address 0x80-0x87, and arms its serial timeout
-    /// of `timeout_s` seconds (0 disables it: not recommended).
+    /// Opens the RoboClaw (its parameters are described in the class's doc comment: pyo3 drops
+    /// this one).
     new(RoboClawConfig, baud = 38400, address = 0x80, addresses = "0x80..=0x87")
     {
         /// The firmware version text.
@@ -566,9 +584,15 @@ device_class! {
 device_class! {
     /// A Dimension Engineering Sabertooth motor driver (packetized serial) on a serial port.
     /// Receive-only: `set_speed`, `encoders`, `speeds` and `battery_volts` raise `DeviceError`.
+    ///
+    /// Opens the Sabertooth at `port` at `baud` (2400, 9600, 19200 or 38400), packetized
+    /// serial `address` 128-135 (its DIP switches), sends the autobaud byte and arms its serial
+    /// timeout of `timeout_s` seconds (0 disables it). Raises `DeviceError` if the port cannot
+    /// be opened.
     motor PySabertooth = "Sabertooth" (Sabertooth<TTYPort>)
-    /// Opens the Sabertooth at `port` at `baud`, address 128-135, sends the autobaud byte and
-    /// arms its serial timeout of `timeout_s` seconds (0 disables it).
+    /// Opens the Sabertooth (its parameters are described in the class's doc comment: pyo3
+    /// drops this one).
+
     new(SabertoothConfig, baud = 9600, address = 128, addresses = "128..=135")
     {}
 }

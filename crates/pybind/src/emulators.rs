@@ -89,7 +89,7 @@ macro_rules! emulator_methods {
                 with_emulator(py, &self.inner, |e| e.with_model(|m: &mut $model| $state(py, m)))
             }
 
-            /// Appends a fault to the plan: `"drop"` (the next `count` replies are not sent),
+            /// Appends the `fault` to the plan: `"drop"` (the next `count` replies are not sent),
             /// `"corrupt"` (their checksum is wrong), `"late"` (sent `delay_s` late),
             /// `"partial"` (cut in half), `"garbage"` (the next reply replaced by `data`),
             /// `"disconnect"` (the device is unplugged).
@@ -221,6 +221,8 @@ fn roboclaw_state<'py>(py: Python<'py>, m: &mut RoboClawModel) -> PyResult<Bound
 /// `stopped`, `battery_volts`, `firmware`, `serial_timeout_s`, `timeouts_tripped`, `commands`
 /// (names, in order: the latest 1,024), `commands_dropped` (older commands no longer listed),
 /// `bad_crc_packets`, `unknown_packets`, `disconnected`, `time_s`.
+///
+/// Made stopped, answering at packet serial `address` on a new pseudo-terminal (`port`).
 #[pyclass(
     frozen,
     module = "wheelleg._native.emulator",
@@ -236,7 +238,8 @@ emulator_methods!(
     "RoboClawEmulator",
     roboclaw_state,
     {
-        /// A stopped RoboClaw at `address` answering on a new pseudo-terminal.
+        /// A stopped RoboClaw (its parameters are described in the class's doc comment: pyo3
+        /// drops this one).
         #[new]
         #[pyo3(signature = (address = 0x80))]
         fn py_new(py: Python<'_>, address: u8) -> PyResult<Self> {
@@ -245,7 +248,7 @@ emulator_methods!(
             })
         }
 
-        /// Sets the emulated main battery voltage.
+        /// Sets the emulated main battery voltage to `volts` (0-6553.5).
         fn set_battery_volts(&self, py: Python<'_>, volts: f64) -> PyResult<()> {
             if !(0.0..=6553.5).contains(&volts) {
                 return Err(config_err(
@@ -288,6 +291,8 @@ fn sabertooth_state<'py>(py: Python<'py>, m: &mut SabertoothModel) -> PyResult<B
 /// motor 1/left and 2/right), `motor` (raw -127..127), `stopped`, `serial_timeout_s`,
 /// `timeouts_tripped`, `commands` (names, in order: the latest 1,024), `commands_dropped`
 /// (older commands no longer listed), `ignored_packets`, `disconnected`, `time_s`.
+///
+/// Made stopped, answering at packetized serial `address` on a new pseudo-terminal (`port`).
 #[pyclass(
     frozen,
     module = "wheelleg._native.emulator",
@@ -303,7 +308,8 @@ emulator_methods!(
     "SabertoothEmulator",
     sabertooth_state,
     {
-        /// A stopped Sabertooth at `address` answering on a new pseudo-terminal.
+        /// A stopped Sabertooth (its parameters are described in the class's doc comment: pyo3
+        /// drops this one).
         #[new]
         #[pyo3(signature = (address = 128))]
         fn py_new(py: Python<'_>, address: u8) -> PyResult<Self> {
@@ -331,6 +337,8 @@ fn ssc32_state<'py>(py: Python<'py>, m: &mut Ssc32Model) -> PyResult<Bound<'py, 
 /// An emulated SSC-32. `state()`: `pulses` (32 pulses now, us, 0 = off), `moving`,
 /// `connected`, `ignored_lines`, `commands` (names of the commands received, in order: the
 /// latest 256), `commands_dropped` (older commands no longer listed), `time_s`.
+///
+/// Made with every output off, answering on a new pseudo-terminal (`port`).
 #[pyclass(frozen, module = "wheelleg._native.emulator", name = "Ssc32Emulator")]
 pub struct PySsc32Emulator {
     inner: Mutex<Option<Emulator<Ssc32Model>>>,
@@ -362,6 +370,9 @@ fn maestro_state<'py>(py: Python<'py>, m: &mut MaestroModel) -> PyResult<Bound<'
 /// An emulated Pololu Maestro. `state()`: `pulses` (per channel now, us, 0 = off), `moving`,
 /// `errors`, `connected`, `commands` (names, in order: the latest 256), `commands_dropped` (older
 /// commands no longer listed).
+///
+/// Made with `channels` channels (6, 12, 18 or 24), Pololu device number `device`, `crc` on or
+/// off, every output off, answering on a new pseudo-terminal (`port`).
 #[pyclass(frozen, module = "wheelleg._native.emulator", name = "MaestroEmulator")]
 pub struct PyMaestroEmulator {
     inner: Mutex<Option<Emulator<MaestroModel>>>,
@@ -373,8 +384,8 @@ emulator_methods!(
     "MaestroEmulator",
     maestro_state,
     {
-        /// A Maestro with `channels` channels (6, 12, 18 or 24), Pololu device number `device`,
-        /// CRC on or off, answering on a new pseudo-terminal.
+        /// A Maestro (its parameters are described in the class's doc comment: pyo3 drops this
+        /// one).
         #[new]
         #[pyo3(signature = (channels = 24, device = 12, crc = false))]
         fn py_new(py: Python<'_>, channels: u8, device: u8, crc: bool) -> PyResult<Self> {

@@ -87,7 +87,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
             py,
             "FrameError",
             &[base.clone(), value_error.clone()],
-            "A frame is unusable: wrong dtype or number of dimensions, empty, negative or \
+            "A frame is unusable: wrong dtype or number of dimensions, empty, negative or\n\
              column strides, or a size that does not match.",
         )
     })?;

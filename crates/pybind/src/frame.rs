@@ -127,11 +127,10 @@ pub fn pixel_rows<'py>(
             .str()
             .map(|s| s.to_string())
             .unwrap_or_else(|_| "?".into());
+        let advice = dtype_advice(what, dtype.kind(), dtype.itemsize());
         return Err(frame_err(
             py,
-            format!(
-                "`{what}` must have dtype {dtypes}, got {name} (convert with .astype(numpy.uint8))"
-            ),
+            format!("`{what}` must have dtype {dtypes}, got {name} ({advice})"),
         ));
     }
     let shape = arr.shape().to_vec();
@@ -154,10 +153,20 @@ pub fn pixel_rows<'py>(
                 tuple_text(cs)
             ),
         };
+        // A colour image where a grey frame is wanted: say how to get the grey frame.
+        let hint = if ndim == 3 && matches!(layout, Layout::Gray) {
+            format!(
+                " (a colour image: `wheelleg.to_gray({what}, \"bgr\")`, or \"rgb\", \"bgra\", \
+                 \"rgba\" as its channels are ordered, or `wheelleg.sources.gray_of({what})` \
+                 for OpenCV's BGR/BGRA, gives its grey frame)"
+            )
+        } else {
+            String::new()
+        };
         return Err(frame_err(
             py,
             format!(
-                "`{what}` must be {want}, got a {ndim}-D array of shape {}",
+                "`{what}` must be {want}, got a {ndim}-D array of shape {}{hint}",
                 tuple_text(&shape)
             ),
         ));
@@ -264,6 +273,30 @@ pub fn pixel_rows<'py>(
         channels,
         stride,
     })
+}
+
+/// How to turn an array of numpy dtype kind `kind` (`b'u'`, `b'i'`, `b'f'`, `b'b'`, ...) and
+/// `itemsize` bytes into the `uint8` grey levels the argument `what` needs. A bare
+/// `.astype(numpy.uint8)` would wrap values above 255, so wider integers are scaled first.
+fn dtype_advice(what: &str, kind: u8, itemsize: usize) -> String {
+    match (kind, itemsize) {
+        (b'b', _) => format!("a boolean mask: `{what}.astype(numpy.uint8) * 255` gives 0/255"),
+        (b'u', 2) => format!(
+            "16-bit values: scale them to 0-255 before converting, e.g. \
+             `({what} >> 8).astype(numpy.uint8)` for the full 16-bit range; \
+             `.astype(numpy.uint8)` alone would wrap them"
+        ),
+        (b'u' | b'i', _) => format!(
+            "scale the values to 0-255 before converting, e.g. \
+             `numpy.clip({what}, 0, 255).astype(numpy.uint8)` if they already are grey levels; \
+             `.astype(numpy.uint8)` alone would wrap them"
+        ),
+        (b'f', _) => format!(
+            "floats: `numpy.clip({what}, 0, 255).round().astype(numpy.uint8)` for grey levels, \
+             `(numpy.clip({what}, 0, 1) * 255).round().astype(numpy.uint8)` for values in [0, 1]"
+        ),
+        _ => "give grey levels 0-255 as numpy.uint8".to_owned(),
+    }
 }
 
 /// Borrows a 2-D `uint8` frame (the argument `what`) in place.
@@ -427,5 +460,19 @@ mod tests {
         assert_eq!(tuple_text(&[3usize]), "(3,)");
         assert_eq!(tuple_text(&[480usize, 640]), "(480, 640)");
         assert_eq!(tuple_text(&[-1isize, 1]), "(-1, 1)");
+    }
+
+    #[test]
+    fn dtype_advice_never_suggests_a_wrapping_cast_alone() {
+        let u16 = dtype_advice("frame", b'u', 2);
+        assert!(u16.contains("(frame >> 8).astype(numpy.uint8)"), "{u16}");
+        assert!(u16.contains("would wrap"), "{u16}");
+        for (kind, size) in [(b'i', 2), (b'u', 4), (b'i', 8)] {
+            let text = dtype_advice("frame", kind, size);
+            assert!(text.contains("numpy.clip(frame, 0, 255)"), "{text}");
+        }
+        assert!(dtype_advice("frame", b'f', 8).contains("numpy.clip(frame, 0, 1) * 255"));
+        assert!(dtype_advice("mask", b'b', 1).contains("mask.astype(numpy.uint8) * 255"));
+        assert!(dtype_advice("frame", b'O', 8).contains("0-255"));
     }
 }

@@ -296,6 +296,24 @@ fn gait_from(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<SimGait> {
 /// and the time limit. The defaults are the demo's: solid ground then a sand dune, the four-leg
 /// gait, 100 % light, a 200x150 camera at 10 fps, at most 240 simulated seconds. Checked when
 /// made: a bad value raises `ConfigError` saying which and why.
+///
+/// - `course`: a built-in course's name (`SimConfig.builtin_courses()`); `course_toml`: the
+///   text of a course TOML file instead.
+/// - `gait`: a built-in gait's name or a `Gait` (None: four-leg); `lighting`: 5, 50 or 100
+///   (percent) or `"glowstick"`, `"lamp"`, `"fluorescent"` (None: 100); `featureless`: ground
+///   without texture, rocks or backdrop (the thesis's Antarctica case); `seed`: the rocks and
+///   the sensor noise.
+/// - `width`, `height`, `fps`: the camera's frame size (pixels) and rate; `duration_s`: the
+///   longest run (simulated seconds); `stop_past_barriers_m`: end once this far past the last
+///   dune or obstacle (default 0.3; None: run to the time limit); `physics_dt`: the physics
+///   step (seconds).
+/// - `confirm_stuck_s`: how long Stuck verdicts must hold before the legs deploy (None:
+///   rover-sim's default; 0 is the thesis).
+/// - `keep_frames`: how many frame records the run keeps in memory (None: all of them, for the
+///   plots; 0: none, e.g. when streaming), and with a bound, `keep_changes`: how many frames at
+///   which something changed, events and truly stuck intervals it keeps.
+/// - `frame_loss`: the fraction of camera frames the camera loses, in [0, 1) (counted as
+///   dropped).
 #[pyclass(frozen, module = "wheelleg._native", name = "SimConfig")]
 #[derive(Debug, Clone)]
 pub struct PySimConfig {
@@ -306,19 +324,8 @@ pub struct PySimConfig {
 
 #[pymethods]
 impl PySimConfig {
-    /// A configuration. `course`: a built-in course's name (`SimConfig.builtin_courses()`);
-    /// `course_toml`: the text of a course TOML file instead; `gait`: a built-in gait's name or
-    /// a `Gait`; `lighting`: 5, 50 or 100 (percent) or `"glowstick"`, `"lamp"`,
-    /// `"fluorescent"`; `featureless`: ground without texture, rocks or backdrop (the thesis's
-    /// Antarctica case); `seed`: the rocks and the sensor noise; `duration_s`: the longest run
-    /// (simulated seconds); `stop_past_barriers_m`: end once this far past the last dune or
-    /// obstacle (None: run to the time limit); `confirm_stuck_s`: how long Stuck verdicts must
-    /// hold before the legs deploy (None: rover-sim's default; 0 is the thesis);
-    /// `keep_frames`: how many frame records the run keeps in memory (None: all of them, for
-    /// the plots; 0: none, e.g. when streaming), and with a bound, `keep_changes`: how many
-    /// frames at which something changed, events and truly stuck intervals it keeps;
-    /// `frame_loss`: the fraction of camera frames the camera loses, in `[0, 1)` (counted as
-    /// dropped).
+    /// A configuration (its parameters are described in the class's doc comment: pyo3 drops
+    /// this one).
     #[new]
     #[pyo3(signature = (
         course = "solid-then-dune", *, course_toml = None, gait = None, lighting = None,
@@ -1085,6 +1092,13 @@ impl PySimResult {
 /// simulated time. `step()` advances one camera frame; `run()` goes to the end; `finish()`
 /// ends it and gives the `SimResult`. A context manager: leaving it closes the emulators.
 ///
+/// Built and started from `config` (default: `SimConfig()`, the demo): emulators on
+/// pseudo-terminals, the drivers opened on them, the twin, the pipeline and the controller; the
+/// first frame is judged. With `stream` (a path), every frame record, dropped frame, event and
+/// truly stuck interval is written to that file as JSON Lines as the run goes, and the counters
+/// and metrics at the end (rover-sim's `stream` module describes the lines). Raises
+/// `DeviceError` if a device cannot be opened, `OSError` if the file cannot be created.
+///
 /// Not shareable between threads while in use: give each thread its own.
 #[pyclass(module = "wheelleg._native", name = "ClosedLoop")]
 pub struct PyClosedLoop {
@@ -1199,13 +1213,8 @@ impl PyClosedLoop {
 
 #[pymethods]
 impl PyClosedLoop {
-    /// Builds and starts the loop from `config` (default: `SimConfig()`, the demo): emulators
-    /// on pseudo-terminals, the drivers opened on them, the twin, the pipeline and the
-    /// controller; the first frame is judged. With `stream` (a path), every frame record,
-    /// dropped frame, event and truly stuck interval is written to that file as JSON Lines as
-    /// the run goes, and the counters and metrics at the end (rover-sim's `stream` module
-    /// describes the lines). Raises `DeviceError` if a device cannot be opened, `OSError` if
-    /// the file cannot be created.
+    /// Builds and starts the loop (its parameters are described in the class's doc comment:
+    /// pyo3 drops this one).
     #[new]
     #[pyo3(signature = (config = None, *, stream = None))]
     fn py_new(
@@ -1544,12 +1553,13 @@ pub fn run_trials(
 }
 
 /// Runs the thesis's experiment matrix in the twin: every gait x terrain x light x trial
-/// (trial `i` with seed `first_seed + i`), trials on `threads` worker threads, the GIL
+/// (trial `i` with seed `first_seed` + `i`), trials on `threads` worker threads, the GIL
 /// released. `terrains`: built-in course names (default the thesis's three: tile-obstacle,
 /// sand, solid-then-dune); `lights`: 5, 50, 100 (default all three); `duration_s`: each
 /// trial's time limit; `retries`: how many times a trial that failed on a device (an emulator
 /// that missed its real-time deadline on a busy machine) is run again, with the same result
-/// since simulated time waits for late replies. Bad values raise `ConfigError`.
+/// since simulated time waits for late replies. `trials`: trials per cell; `gaits`: the gaits
+/// run (built-in names); `width`, `height`, `fps`: the camera. Bad values raise `ConfigError`.
 #[pyfunction]
 #[pyo3(signature = (
     trials = 4, gaits = vec!["six-leg".to_string(), "four-leg".to_string()], *,
