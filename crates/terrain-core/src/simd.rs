@@ -10,8 +10,8 @@
 //! x86-64). Every level gives bit-identical results: integer arithmetic only. The label
 //! painter of the connected components has a kernel at every level too; the conversions to grey
 //! and the denoiser follow the same levels with kernels of their own ([`crate::convert`],
-//! [`crate::denoise`]: AVX2 for both x86-64 levels, NEON on aarch64, where the area resize
-//! runs the portable code).
+//! [`crate::denoise`]: AVX2 for both x86-64 levels, NEON on aarch64), and so does the area
+//! resize (on aarch64 for its vertical-first plans and exact halving).
 //!
 //! [`Dispatch::Auto`] (the default everywhere) picks [`default_dispatch`]: the best level the
 //! CPU supports unless [`set_default_dispatch`] chose another. A pipeline or a region scratch

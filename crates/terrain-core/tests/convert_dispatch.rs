@@ -349,6 +349,69 @@ fn byte_weight_kernels_agree() {
     );
 }
 
+/// Sizes that take the fused kernel of the horizontal-first path (`pmaddubsw` columns and
+/// 16-bit sums without the ring, `fused_rows` in `convert/resize/x86.rs`; the plans are checked
+/// in `convert/resize.rs`'s `fused_plans`): every column kernel (halved columns with no shuffle,
+/// one pair shuffled, enlarging, two pairs, four outputs a lane) times row ratios that give
+/// every pair of output rows it takes two at a time (2 + 2 rows with and without a shared row,
+/// 2 + 3, 3 + 2, 3 + 3 both ways, and for four outputs a lane 4 + 4 both ways, 4 + 5, 5 + 4,
+/// 5 + 5) and the counts it takes one row at a time (1 to 5 source rows, 1 to 4 with four
+/// outputs a lane; one output row);
+/// outputs of 32, 33, 40, 100, 200, 201 and 320 columns (periods and blocks that do not divide
+/// them). Random, all-0 and all-255 frames with padded rows, then sub-views of a larger frame.
+#[test]
+fn fused_kernels_agree() {
+    let columns = [
+        (640, 320), // halved columns: one 32-byte load, no shuffle
+        (66, 33),   // halved columns, 33 outputs
+        (48, 32),   // 3 : 2, one pair
+        (16, 33),   // enlarging, one pair
+        (320, 200), // 8 : 5, two pairs
+        (160, 100), // 8 : 5, 100 outputs
+        (268, 201), // 4 : 3, one pair, 201 outputs
+        (640, 200), // 16 : 5, four outputs a lane (14 or 19 rows to 5: the ring)
+        (130, 40),  // 13 : 4, four outputs a lane, 40 outputs
+    ];
+    // The pairs of output rows each takes two at a time (`A + B` rows, `A` sharing one with
+    // `B` or not); the 4 and 5 row pairs with four outputs a lane only, one at a time otherwise.
+    let rows = [
+        (1, 1),  // one row of 1 row
+        (3, 1),  // one row of 3 rows
+        (4, 2),  // 2 + 2
+        (3, 2),  // 2 + 2 sharing one
+        (5, 3),  // 2 + 3 sharing one, then one of 2
+        (14, 8), // 2 + 3 and 3 + 2 sharing one
+        (6, 2),  // 3 + 3
+        (10, 4), // 3 + 3 sharing one
+        (14, 5), // 3 and 4 rows: one at a time; 4 + 4 sharing one
+        (8, 2),  // 4 + 4
+        (14, 4), // 4 + 4 sharing one
+        (11, 3), // 4 + 5 sharing one, then one of 4
+        (15, 4), // 4 + 5 and 5 + 4 sharing one
+        (19, 5), // 4 + 5 and 5 + 5 sharing one, then one of 4
+    ];
+    let cases: Vec<_> = columns
+        .iter()
+        .flat_map(|&(w, dw)| rows.iter().map(move |&(h, dh)| (w, h, dw, dh)))
+        .collect();
+    agree_on(&cases, 47);
+    let mut rng = reference::Prng(53);
+    for &(w, h, dw, dh) in &cases {
+        let (x, y, stride, total_h) = (5, 2, w + 13, h + 3);
+        for data in [
+            (0..stride * total_h)
+                .map(|_| rng.byte())
+                .collect::<Vec<u8>>(),
+            vec![255u8; stride * total_h],
+        ] {
+            let whole = GrayView::new(&data, w + 13, total_h, stride).unwrap();
+            let view = whole.sub_view(x, y, w, h).unwrap();
+            every_level_resizes_as_scalar(view, dw, dh)
+                .unwrap_or_else(|e| panic!("sub-view at ({x}, {y}): {e}"));
+        }
+    }
+}
+
 /// Exact halving (its own AVX2 kernel from 32 outputs on): widths around its 32-output blocks,
 /// one row, odd and even sizes, and 31 outputs (the other paths).
 #[test]

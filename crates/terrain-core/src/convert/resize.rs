@@ -1,6 +1,7 @@
 //! The area-averaging resize: each output pixel is the mean of the source area it covers,
 //! weighted by overlap, rounded half up (exact integer arithmetic). The public items are
-//! re-exported by [`crate::convert`]. AVX2 kernels are in `resize/x86.rs`.
+//! re-exported by [`crate::convert`]. AVX2 kernels are in `resize/x86.rs`, NEON ones (exact
+//! halving, vertical-first with 16- and 32-bit sums) in `resize/neon.rs`.
 
 #[cfg(target_arch = "x86_64")]
 use super::use_avx2;
@@ -8,6 +9,8 @@ use crate::error::{Error, Result};
 use crate::frame::{GrayImage, GrayView};
 use crate::simd::Dispatch;
 
+#[cfg(target_arch = "aarch64")]
+mod neon;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
@@ -76,8 +79,7 @@ pub struct ResizeScratch {
     /// taps: the column weights as `i16`, `taps16` (8 or 16; 0: not available) per column.
     x_weights16: Vec<i16>,
     taps16: usize,
-    /// The AVX2 resize's 16-bit column sums (read only by the x86-64 kernels).
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    /// The 16-bit column sums of the AVX2 and NEON vertical-first kernels.
     cols16: Vec<u16>,
     /// Weighted column sums of the current output row.
     cols32: Vec<u32>,
@@ -95,6 +97,10 @@ pub struct ResizeScratch {
 /// `sy = sh / gcd(sh, dh)` and the divisor is `d = sx * sy` (the same rounding as the full
 /// divisor: see [`resize_area`]). When the reduced column weights fit bytes, a `pmaddubsw`
 /// kernel ([`Ub`]) does the horizontal reduction instead, 16 outputs per one or two shuffles.
+/// With both (16-bit sums and [`Ub`] tables) there is no ring: per block of 16 outputs, the
+/// source rows of one output row, or of two consecutive output rows of 2 to 3 (or, with
+/// [`Ub::Four`], 4 to 5) source rows each sharing at most one, are reduced in registers, each
+/// once, weighted and added up for each output row that reads them, then divided and stored.
 ///
 /// Available (`ok`) when every group's taps fit 16 bytes, an output has at most 8 taps,
 /// `sh <= 4 dh`, `sw >= 16`, `dw >= 32`, and a divisor plan exists: 16-bit vertical sums and a
@@ -585,10 +591,15 @@ fn magic_divisor(d: u64) -> Option<(u64, u32)> {
 /// by `pmaddubsw` pair sums of two rows; on mild ratios (at most about 3.5 source columns and
 /// 4 source rows per output pixel) it reduces each source row horizontally first, 16 outputs
 /// per one or two shuffles and `pmaddubsw` when the reduced column weights fit bytes (else 8
-/// outputs per shuffle and `pmaddwd`), then adds up the reduced rows;
+/// outputs per shuffle and `pmaddwd`), then adds up the reduced rows (in registers, two output
+/// rows at a time where it can, when the sums fit 16 bits and the weights bytes);
 /// otherwise it sums two source rows per instruction over 32 or 64 columns (16-bit sums when
 /// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time,
-/// dividing by a multiply and a shift. Every path gives the same bytes as the portable one.
+/// dividing by a multiply and a shift. The NEON level (aarch64) copies equal sizes, halves
+/// exactly at any width (`vpaddlq_u8` pair sums), and runs the vertical-first plans with 16- or
+/// 32-bit sums; the horizontal-first plans, sources under 16 columns that need 32-bit sums and
+/// sources of 2^23 pixels or more take the portable loops there. Every path gives the same
+/// bytes as the portable one.
 pub fn resize_area_with(
     src: GrayView<'_>,
     dst: &mut GrayImage,
@@ -617,6 +628,10 @@ pub fn resize_area_with(
     }
     let denom = sw * sh;
     scratch.prepare(sw as usize, sh as usize, dw as usize, dh as usize);
+    #[cfg(target_arch = "aarch64")]
+    if level == Dispatch::Neon && neon::resize(src, dst, scratch) {
+        return Ok(());
+    }
     #[cfg(target_arch = "x86_64")]
     if use_avx2(level) && (sw, sh) == (dw, dh) {
         // Every output pixel is one source pixel with weight 1: the average is the pixel.
@@ -932,5 +947,61 @@ mod tests {
         assert_eq!(plan(257, 257, 100, 100).0, Ub::None);
         assert_eq!(plan(340, 100, 100, 50).0, Ub::None);
         assert_eq!(plan(1280, 720, 200, 150).0, Ub::None);
+    }
+
+    /// The plans of the fused AVX2 kernel (`Ub` columns and 16-bit sums: `fused_rows` in
+    /// `resize/x86.rs`) for the column sizes of `tests/convert_dispatch.rs`'s
+    /// `fused_kernels_agree` (`(kernel, pairs, direct)` at each row ratio it uses), and the
+    /// neighbours that take the ring: 32-bit sums.
+    #[test]
+    fn fused_plans() {
+        let plan = |sw, sh, dw, dh| {
+            let mut s = ResizeScratch::default();
+            s.prepare(sw, sh, dw, dh);
+            let h = s.hfirst;
+            let fused = h.ok && !h.wide && h.div16.is_some() && h.ub != Ub::None;
+            fused.then_some((h.ub, h.ub_pairs, h.ub_direct))
+        };
+        for (sw, dw, want) in [
+            (640, 320, (Ub::Eight, 1, true)),
+            (66, 33, (Ub::Eight, 1, true)),
+            (48, 32, (Ub::Eight, 1, false)),
+            (16, 33, (Ub::Eight, 1, false)),
+            (320, 200, (Ub::Eight, 2, false)),
+            (160, 100, (Ub::Eight, 2, false)),
+            (268, 201, (Ub::Eight, 1, false)),
+            (640, 200, (Ub::Four, 2, false)),
+            (130, 40, (Ub::Four, 2, false)),
+        ] {
+            for (sh, dh) in [
+                (1, 1),
+                (3, 1),
+                (4, 2),
+                (3, 2),
+                (5, 3),
+                (14, 8),
+                (6, 2),
+                (10, 4),
+                (14, 5),
+                (8, 2),
+                (14, 4),
+                (11, 3),
+                (15, 4),
+                (19, 5),
+            ] {
+                // 16 columns per output (16 : 33, 16 : 5) times 14 or 19 rows to 5: a divisor of
+                // 224 or 304, sums over 16 bits (the ring, 32-bit sums).
+                let ring = matches!((sw, dw), (16, 33) | (640, 200))
+                    && matches!((sh, dh), (14, 5) | (19, 5));
+                let want = (!ring).then_some(want);
+                assert_eq!(plan(sw, sh, dw, dh), want, "{sw}x{sh} -> {dw}x{dh}");
+            }
+        }
+        assert_eq!(plan(320, 240, 200, 150), Some((Ub::Eight, 2, false)));
+        assert_eq!(plan(640, 480, 200, 150), Some((Ub::Four, 2, false)));
+        // 32-bit sums (the ring): x0.37, row sums over 16 bits.
+        assert_eq!(plan(200, 150, 74, 56), None);
+        assert_eq!(plan(320, 240, 118, 89), None);
+        assert_eq!(plan(640, 480, 237, 178), None);
     }
 }

@@ -985,6 +985,10 @@ pub(super) unsafe fn resize_hfirst(
         // SAFETY: the caller's guarantee.
         return unsafe { resize_hfirst_wide(src, dst, hf, y_span) };
     }
+    if hf.div16.is_some() && hf.ub != Ub::None {
+        // SAFETY: the caller's guarantee.
+        return unsafe { resize_fused(src, dst, hf, y_span) };
+    }
     let mut ring = std::mem::take(&mut hf.ring);
     assert!(
         hf.ok
@@ -1155,4 +1159,297 @@ unsafe fn resize_hfirst_wide(
         rows!(1 2 3 4 5 6 7 8);
     }
     hf.ring32 = ring;
+}
+
+/// `_mm256_hadd_epi16` as one `vphaddw` (rustc 1.95 rewrote the intrinsic into seven shuffles,
+/// blends and adds).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hadd_epi16(a: __m256i, b: __m256i) -> __m256i {
+    let r: __m256i;
+    // SAFETY: `vphaddw` on registers only (AVX2, enabled here); no memory, no flags.
+    unsafe {
+        std::arch::asm!(
+            "vphaddw {r}, {a}, {b}",
+            r = lateout(ymm_reg) r,
+            a = in(ymm_reg) a,
+            b = in(ymm_reg) b,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    r
+}
+
+/// The division of [`fused_rows`]: `half`, the `mulhi` multiplier and the shift.
+type Div16 = (__m256i, __m256i, __m128i);
+
+/// The most source rows a pair of output rows reads in [`fused_rows`].
+const FUSED_ROWS: usize = 10;
+
+/// The [`Ub`] tables with 16-bit sums (`hf.div16`) without the ring: one output row (`NB ==
+/// 0`) or two consecutive ones, `A` of `NA` source rows and `B` of `NB`, the first `S` rows of
+/// `B` the last of `A`. Per block of 16 outputs, each of the `NA + NB - S` source rows is
+/// reduced horizontally in registers (the shuffles and `pmaddubsw` of [`ub_row8`] or
+/// [`ub_row4`]), multiplied by its row weight in each output row that reads it (`pmullw`) and
+/// added up in 16 bits; then `half` is added, the sums divided by `mulhi` and a shift, packed and
+/// stored at the block's first output (`ub_bases[b][4]`). The window offsets, masks and weights
+/// of a block are read once for all its rows, and no sum goes through memory. The 16-bit sums
+/// wrap only where their exact values do not fit (`FOUR`: a word is one of an output's two pair
+/// sums, both non-negative, their total below `2^16`), so the final sums are exact.
+///
+/// # Safety
+/// `rows` must point at the `NA + NB - S` source rows (at most [`FUSED_ROWS`]) of the resize whose
+/// tables `hf` holds (`Ub::Four` when `FOUR`, else `Ub::Eight` with `ub_pairs == P`, and
+/// `ub_direct` when `DIRECT`), each of the source's width; `outs` at output rows (`B` only when
+/// `NB > 0`) of the width `hf.ub_bases` was made for; `wa` and `wb` must hold `NA` and `NB` row
+/// weights, the weighted sums fitting 16 bits as `HFirst` guarantees with `div16`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn fused_rows<
+    const NA: usize,
+    const NB: usize,
+    const S: usize,
+    const P: usize,
+    const DIRECT: bool,
+    const FOUR: bool,
+>(
+    rows: &[*const u8; FUSED_ROWS],
+    (wa, wb): (&[i16], &[i16]),
+    (out_a, out_b): (*mut u8, *mut u8),
+    hf: &HFirst,
+    (half, m, k): Div16,
+) {
+    let wa: [__m256i; NA] = std::array::from_fn(|i| _mm256_set1_epi16(wa[i]));
+    let wb: [__m256i; NB] = std::array::from_fn(|i| _mm256_set1_epi16(wb[i]));
+    let (mut masks, mut weights) = (hf.ub_masks.as_ptr(), hf.ub_weights.as_ptr());
+    let order = _mm256_setr_epi32(0, 4, 1, 5, 0, 0, 0, 0);
+    let zero = _mm256_setzero_si256();
+    let vecs = if FOUR { 2 } else { P };
+    for base in &hf.ub_bases {
+        // SAFETY: the windows, masks and weights are inside the rows and the tables, outputs
+        // `base[4] .. base[4] + 16` inside the output rows (the caller's guarantee).
+        unsafe {
+            let window = |row: *const u8, a: u32, c: u32| {
+                _mm256_inserti128_si256::<1>(
+                    _mm256_castsi128_si256(_mm_loadu_si128(row.add(a as usize).cast())),
+                    _mm_loadu_si128(row.add(c as usize).cast()),
+                )
+            };
+            let mv: [__m256i; 2] =
+                std::array::from_fn(|v| _mm256_loadu_si256(masks.add(32 * v.min(vecs - 1)).cast()));
+            let wv: [__m256i; 2] = std::array::from_fn(|v| {
+                _mm256_loadu_si256(weights.add(32 * v.min(vecs - 1)).cast())
+            });
+            // The 16-bit pair sums of one source row: [outputs 0-7 | 8-15, unused], or
+            // (`FOUR`) the two pairs of each output of groups 0 | 1 and 2 | 3.
+            let reduce = |row: *const u8| -> [__m256i; 2] {
+                if FOUR {
+                    let a = window(row, base[0], base[1]);
+                    let c = window(row, base[2], base[3]);
+                    [
+                        _mm256_maddubs_epi16(_mm256_shuffle_epi8(a, mv[0]), wv[0]),
+                        _mm256_maddubs_epi16(_mm256_shuffle_epi8(c, mv[1]), wv[1]),
+                    ]
+                } else {
+                    let v = if DIRECT {
+                        _mm256_loadu_si256(row.add(base[0] as usize).cast())
+                    } else {
+                        window(row, base[0], base[1])
+                    };
+                    let mut s = zero;
+                    for p in 0..P {
+                        let x = if DIRECT {
+                            v
+                        } else {
+                            _mm256_shuffle_epi8(v, mv[p])
+                        };
+                        let t = _mm256_maddubs_epi16(x, wv[p]);
+                        s = if p == 0 { t } else { _mm256_add_epi16(s, t) };
+                    }
+                    [s, zero]
+                }
+            };
+            let init = if FOUR { zero } else { half };
+            let (mut acc_a, mut acc_b) = ([init, zero], [init, zero]);
+            for u in 0..NA + NB - S {
+                let x = reduce(rows[u]);
+                let halves = if FOUR { 2 } else { 1 };
+                if u < NA {
+                    for h in 0..halves {
+                        acc_a[h] = _mm256_add_epi16(acc_a[h], _mm256_mullo_epi16(x[h], wa[u]));
+                    }
+                }
+                if NB > 0 && u + S >= NA {
+                    for h in 0..halves {
+                        let w = wb[u + S - NA];
+                        acc_b[h] = _mm256_add_epi16(acc_b[h], _mm256_mullo_epi16(x[h], w));
+                    }
+                }
+            }
+            let finish = |acc: [__m256i; 2]| {
+                if FOUR {
+                    // Adjacent words are an output's two pairs: outputs 0-3 8-11 | 4-7 12-15.
+                    let s = _mm256_add_epi16(hadd_epi16(acc[0], acc[1]), half);
+                    let q = _mm256_srl_epi16(mulhi_epu16(s, m), k);
+                    _mm256_permutevar8x32_epi32(_mm256_packus_epi16(q, q), order)
+                } else {
+                    let q = _mm256_srl_epi16(mulhi_epu16(acc[0], m), k);
+                    _mm256_permute4x64_epi64::<0b00_00_10_00>(_mm256_packus_epi16(q, q))
+                }
+            };
+            let at = base[4] as usize;
+            _mm_storeu_si128(out_a.add(at).cast(), _mm256_castsi256_si128(finish(acc_a)));
+            if NB > 0 {
+                _mm_storeu_si128(out_b.add(at).cast(), _mm256_castsi256_si128(finish(acc_b)));
+            }
+            masks = masks.add(32 * vecs);
+            weights = weights.add(32 * vecs);
+        }
+    }
+}
+
+/// [`resize_hfirst`] by [`fused_rows`] (the [`Ub`] tables and 16-bit sums): two output rows at
+/// a time when each reads 2 or 3 source rows and they share at most one, else one.
+///
+/// # Safety
+/// As for [`resize_hfirst`], with `hf.div16` and `hf.ub` not [`Ub::None`].
+#[target_feature(enable = "avx2")]
+unsafe fn resize_fused(
+    src: GrayView<'_>,
+    dst: &mut GrayImage,
+    hf: &HFirst,
+    y_span: &[(usize, usize, usize)],
+) {
+    let (sw, sh, dw, dh) = (src.width(), src.height(), dst.width(), dst.height());
+    let (m, k) = hf.div16.expect("16-bit sums");
+    let blocks = hf.ub_bases.len();
+    let four = hf.ub == Ub::Four;
+    let vecs = if four { 2 } else { hf.ub_pairs };
+    assert!(
+        hf.ok
+            && !hf.wide
+            && dw >= 32
+            && sw >= 16
+            && blocks == dw.div_ceil(16)
+            && (1..=2).contains(&vecs)
+            && hf.ub_masks.len() == blocks * vecs * 32
+            && hf.ub_weights.len() == hf.ub_masks.len()
+            && y_span.len() == dh
+            && hf.ub_bases.iter().all(|b| {
+                let windows = if four { 4 } else { 2 };
+                b[..windows].iter().all(|&a| a as usize + 16 <= sw)
+                    && (!hf.ub_direct || (b[1] == b[0] + 16 && !four))
+                    && b[4] as usize + 16 <= dw
+            }),
+        "the tables were made for these sizes"
+    );
+    type Rows =
+        unsafe fn(&[*const u8; FUSED_ROWS], (&[i16], &[i16]), (*mut u8, *mut u8), &HFirst, Div16);
+    macro_rules! pairs {
+        ($p:literal, $direct:literal, $four:literal, $lo:literal, $hi:literal) => {
+            [
+                fused_rows::<$lo, $lo, 0, $p, $direct, $four> as Rows,
+                fused_rows::<$lo, $lo, 1, $p, $direct, $four>,
+                fused_rows::<$lo, $hi, 0, $p, $direct, $four>,
+                fused_rows::<$lo, $hi, 1, $p, $direct, $four>,
+                fused_rows::<$hi, $lo, 0, $p, $direct, $four>,
+                fused_rows::<$hi, $lo, 1, $p, $direct, $four>,
+                fused_rows::<$hi, $hi, 0, $p, $direct, $four>,
+                fused_rows::<$hi, $hi, 1, $p, $direct, $four>,
+            ]
+        };
+    }
+    macro_rules! kernels {
+        ($p:literal, $direct:literal, $four:literal) => {
+            (
+                [
+                    fused_rows::<1, 0, 0, $p, $direct, $four> as Rows,
+                    fused_rows::<2, 0, 0, $p, $direct, $four>,
+                    fused_rows::<3, 0, 0, $p, $direct, $four>,
+                    fused_rows::<4, 0, 0, $p, $direct, $four>,
+                    fused_rows::<5, 0, 0, $p, $direct, $four>,
+                ],
+                pairs!($p, $direct, $four, 2, 3),
+            )
+        };
+    }
+    // Pairs of output rows of 2 or 3 source rows each (ratios up to about 2) for every kernel,
+    // of 4 or 5 (ratios of 3 to 4, where the columns take `Ub::Four`) for `Ub::Four` only; a
+    // pair's kernel is at `(NA - lo) * 4 + (NB - lo) * 2 + S`.
+    let (singles, pairs, pairs45): ([Rows; 5], [Rows; 8], Option<[Rows; 8]>) =
+        match (hf.ub, hf.ub_pairs, hf.ub_direct) {
+            (Ub::Four, _, _) => {
+                let (s, p) = kernels!(2, false, true);
+                (s, p, Some(pairs!(2, false, true, 4, 5)))
+            }
+            (_, 1, true) => {
+                let (s, p) = kernels!(1, true, false);
+                (s, p, None)
+            }
+            (_, 1, false) => {
+                let (s, p) = kernels!(1, false, false);
+                (s, p, None)
+            }
+            _ => {
+                let (s, p) = kernels!(2, false, false);
+                (s, p, None)
+            }
+        };
+    let div = (
+        _mm256_set1_epi16((hf.d / 2) as i16),
+        _mm256_set1_epi16(m as i16),
+        _mm_cvtsi32_si128(k as i32),
+    );
+    let out = dst.as_raw_mut();
+    assert_eq!(out.len(), dw * dh);
+    let out = out.as_mut_ptr();
+    let mut rows = [std::ptr::null::<u8>(); FUSED_ROWS];
+    let (bytes, stride) = (src.as_bytes(), src.stride());
+    // Row `y`'s first pixel, for `y < sh` (asserted before each use): inside `bytes`.
+    let row = |y: usize| bytes[y * stride..].as_ptr();
+    let mut r = 0;
+    while r < dh {
+        let (ya, wa0, wa1) = y_span[r];
+        let wa = &hf.y_weights[wa0..wa1];
+        let na = wa.len();
+        assert!(
+            (1..=5).contains(&na) && ya + na <= sh,
+            "the row tables cover rows of the source"
+        );
+        let pair = y_span.get(r + 1).and_then(|&(yb, wb0, wb1)| {
+            let wb = &hf.y_weights[wb0..wb1];
+            let (nb, shared) = (wb.len(), (ya + na).checked_sub(yb)?);
+            let (lo, table) = match (na, nb) {
+                (2..=3, 2..=3) => (2, &pairs),
+                (4..=5, 4..=5) => (4, pairs45.as_ref()?),
+                _ => return None,
+            };
+            (shared <= 1 && yb >= ya)
+                .then(|| (wb, shared, table[(na - lo) * 4 + (nb - lo) * 2 + shared]))
+        });
+        // SAFETY (both calls): the rows are rows of the source, the output rows rows of `dst`,
+        // the tables checked above, the sums as `prepare` made sure (`div16`).
+        if let Some((wb, shared, kernel)) = pair {
+            let nb = wb.len();
+            assert!(
+                ya + na + nb - shared <= sh,
+                "the row tables cover rows of the source"
+            );
+            for (i, p) in rows[..na + nb - shared].iter_mut().enumerate() {
+                *p = row(ya + i);
+            }
+            // SAFETY: rows `r` and `r + 1` of the output (`r + 1 < dh`).
+            let outs = unsafe { (out.add(r * dw), out.add((r + 1) * dw)) };
+            unsafe { kernel(&rows, (wa, wb), outs, hf, div) };
+            r += 2;
+        } else {
+            for (i, p) in rows[..na].iter_mut().enumerate() {
+                *p = row(ya + i);
+            }
+            // SAFETY: row `r` of the output.
+            let outs = unsafe { (out.add(r * dw), std::ptr::null_mut()) };
+            unsafe { singles[na - 1](&rows, (wa, &[]), outs, hf, div) };
+            r += 1;
+        }
+    }
 }
