@@ -483,6 +483,76 @@ fn one_scratch_across_levels_and_sizes() {
     }
 }
 
+/// Every `(R, G, B)` at every SIMD level in each colour format, against the reference luma:
+/// the AVX2 kernels reach the 14-bit sum through factorised weights (`convert/x86.rs`), so
+/// their arithmetic is checked on all 2^24 inputs, not on samples (the scalar level is the
+/// reference's formula; `kernels.rs` and the tests above check it). One 256 x 256 frame per red
+/// value and format (green down, blue across, alpha varying), packed, then with a padded stride
+/// every 17th red value (rows of 256 pixels: a first, middle and last block in each). Plain
+/// index loops: this runs unoptimised in `cargo test`.
+#[test]
+fn every_colour_matches_reference() {
+    let levels: Vec<Dispatch> = Dispatch::available()
+        .filter(|&l| l != Dispatch::Scalar)
+        .collect();
+    // (format, source, offset of red in a pixel); green, blue and alpha are set once.
+    let mut frames = PixelFormat::ALL[..4]
+        .iter()
+        .map(|&format| {
+            let bpp = format.bytes_per_pixel();
+            let red = if matches!(format, PixelFormat::Rgb8 | PixelFormat::Rgba8) {
+                0
+            } else {
+                2
+            };
+            let mut src = vec![0u8; bpp * 256 * 256];
+            for i in 0..256 * 256 {
+                src[bpp * i + 1] = (i >> 8) as u8;
+                src[bpp * i + 2 - red] = i as u8;
+                if bpp == 4 {
+                    src[bpp * i + 3] = (i as u8).wrapping_mul(37) ^ 0xA5;
+                }
+            }
+            (format, src, red)
+        })
+        .collect::<Vec<_>>();
+    let mut want = vec![0u8; 256 * 256];
+    for r in 0..=255u8 {
+        for (i, w) in want.iter_mut().enumerate() {
+            *w = reference::luma(r, (i >> 8) as u8, i as u8);
+        }
+        for (format, src, red) in &mut frames {
+            let (format, bpp) = (*format, format.bytes_per_pixel());
+            let mut at = *red;
+            while at < src.len() {
+                src[at] = r;
+                at += bpp;
+            }
+            let row = 256 * bpp;
+            let padded: Option<Vec<u8>> = (r % 17 == 0).then(|| {
+                let mut p = vec![r; 256 * (row + 5)];
+                for y in 0..256 {
+                    p[y * (row + 5)..][..row].copy_from_slice(&src[y * row..][..row]);
+                }
+                p
+            });
+            for &level in &levels {
+                let mut dst = GrayImage::filled(256, 256, 0x5A).unwrap();
+                to_gray_dispatch(src, 256, 256, row, format, &mut dst, level).unwrap();
+                assert!(dst.as_raw() == want, "{format:?} at {level}, R = {r}");
+                if let Some(p) = &padded {
+                    let mut dst = GrayImage::filled(256, 256, 0x5A).unwrap();
+                    to_gray_dispatch(p, 256, 256, row + 5, format, &mut dst, level).unwrap();
+                    assert!(
+                        dst.as_raw() == want,
+                        "{format:?} padded at {level}, R = {r}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// A level this CPU cannot run is a typed error, for the conversion and for the scratch.
 #[test]
 fn unsupported_levels_are_errors() {
