@@ -380,21 +380,44 @@ impl FrameAverage {
         let w = 1.0 / f64::from(k);
         self.mean += (signature.mean - self.mean) * w;
         self.std += (signature.std - self.std) * w;
-        let shift = k.trailing_zeros();
-        let half = (1i32 << shift) >> 1;
-        for (a, p) in self.acc.iter_mut().zip(px.iter_mut()) {
-            // |step| <= |target - avg|, so the average stays between the frames' values.
-            let d = (i32::from(*p) << 8) - i32::from(*a);
-            let next = i32::from(*a) + ((d + half) >> shift);
-            *a = next as u16;
-            *p = ((next + 128) >> 8) as u8;
-        }
+        average_step(&mut self.acc, px, k.trailing_zeros());
         self.frames += 1;
         Ok(GroundSignature {
             mean: self.mean,
             std: self.std,
             count: signature.count,
         })
+    }
+}
+
+/// One step of [`FrameAverage::smooth`] with `k = 2^shift`: `avg += (frame - avg) / k` in 8.8
+/// fixed point (halves up), and the frame replaced by the average rounded to grey levels. The
+/// same loop is compiled for AVX2 where the CPU has it (the x86-64 baseline, SSE2, leaves it
+/// scalar: no 32-to-16-bit unsigned pack); integer arithmetic, so both give the same bytes.
+fn average_step(acc: &mut [u16], px: &mut [u8], shift: u32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: this CPU runs AVX2.
+        return unsafe { average_step_avx2(acc, px, shift) };
+    }
+    average_step_portable(acc, px, shift)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn average_step_avx2(acc: &mut [u16], px: &mut [u8], shift: u32) {
+    average_step_portable(acc, px, shift)
+}
+
+#[inline(always)]
+fn average_step_portable(acc: &mut [u16], px: &mut [u8], shift: u32) {
+    let half = (1i32 << shift) >> 1;
+    for (a, p) in acc.iter_mut().zip(px.iter_mut()) {
+        // |step| <= |target - avg|, so the average stays between the frames' values.
+        let d = (i32::from(*p) << 8) - i32::from(*a);
+        let next = i32::from(*a) + ((d + half) >> shift);
+        *a = next as u16;
+        *p = ((next + 128) >> 8) as u8;
     }
 }
 
@@ -899,6 +922,25 @@ mod tests {
             mean,
             std,
             count: 100,
+        }
+    }
+
+    /// The AVX2 build of the averaging loop and the portable one give the same bytes, for
+    /// every `k`, on random averages and frames.
+    #[test]
+    fn average_step_levels_agree() {
+        for shift in 0..=6 {
+            let n = 1000 + shift as usize;
+            let px0 = bytes(u64::from(shift), n);
+            let acc0: Vec<u16> = bytes(u64::from(shift) + 50, 2 * n)
+                .chunks(2)
+                .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                .collect();
+            let (mut acc1, mut px1) = (acc0.clone(), px0.clone());
+            average_step_portable(&mut acc1, &mut px1, shift);
+            let (mut acc2, mut px2) = (acc0.clone(), px0.clone());
+            average_step(&mut acc2, &mut px2, shift);
+            assert_eq!((acc1, px1), (acc2, px2), "shift {shift}");
         }
     }
 
