@@ -552,8 +552,15 @@ impl ImmobilityDetector {
     /// backwards ([`Error::Timestamp`]), or the features are out of range ([`Error::Param`]: see
     /// [`GroundSignature::validate`]; landmark centroids must be finite).
     pub fn update(&mut self, features: &FrameFeatures<'_>) -> Result<Verdict> {
+        self.check_timestamp(features.timestamp)?;
+        self.update_checked(features)
+    }
+
+    /// [`ImmobilityDetector::update`] for a caller that has just passed the frame's timestamp
+    /// through [`ImmobilityDetector::check_timestamp`] (the pipeline checks it first, before it
+    /// filters the frame).
+    pub(crate) fn update_checked(&mut self, features: &FrameFeatures<'_>) -> Result<Verdict> {
         let t = features.timestamp;
-        self.check_timestamp(t)?;
         validate_features(features)?;
         self.summarize(features);
         self.last_timestamp = Some(t);

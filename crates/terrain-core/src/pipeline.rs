@@ -217,6 +217,8 @@ impl Pipeline {
         if let Some(Some(mask)) = self.mask.take() {
             *self.spare_mask.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(mask);
         }
+        // A frame the detector would refuse is dropped before any work (or the average) sees it.
+        self.detector.check_timestamp(timestamp)?;
         let (w, h) = (view.width(), view.height());
         let kernels = Kernels::new(self.dispatch)?;
         let p = &self.params;
@@ -237,8 +239,6 @@ impl Pipeline {
                 denoise_dispatch(view, buf, filter, self.dispatch)?;
                 signature = ground_signature_with(buf.view(), &p.ground, kernels)?;
                 if p.denoise.temporal_frames > 1 {
-                    // A frame the detector would refuse is dropped before it joins the average.
-                    self.detector.check_timestamp(timestamp)?;
                     // The signature is the filtered frames' averaged, not the average's own.
                     signature = self
                         .average
@@ -293,7 +293,7 @@ impl Pipeline {
             labels,
         );
         self.size = (w, h);
-        let mut verdict = self.detector.update(&FrameFeatures {
+        let mut verdict = self.detector.update_checked(&FrameFeatures {
             timestamp,
             signature,
             horizon: horizon_row,
@@ -524,8 +524,9 @@ mod tests {
         }
     }
 
-    /// A frame refused for its timestamp does not join the average, and a detector reset
-    /// starts the average again: the reports equal a pipeline's that never saw the frame.
+    /// A frame refused for its timestamp, filtered or not, leaves the average as it was, and a
+    /// detector reset starts the average again: the reports equal a pipeline's that never saw
+    /// the frame.
     #[test]
     fn refused_frames_and_resets_leave_the_average_as_it_should_be() {
         let scene = dim_scene(24);
@@ -551,6 +552,13 @@ mod tests {
         let odd = scene.render_image(0.3, 99).unwrap();
         assert!(matches!(
             a.process(odd.view(), 0.05),
+            Err(Error::Timestamp { .. })
+        ));
+        // A clean frame (no noise: not filtered, which would end the run of filtered frames)
+        // at an earlier time is refused before it can restart the average.
+        let clean = GrayImage::filled(frames[0].width(), frames[0].height(), 90).unwrap();
+        assert!(matches!(
+            a.process(clean.view(), 0.05),
             Err(Error::Timestamp { .. })
         ));
         let t = 0.3;
