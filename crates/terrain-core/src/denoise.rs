@@ -34,9 +34,10 @@
 //! # Ok::<(), terrain_core::Error>(())
 //! ```
 //!
-//! On x86-64 with AVX2 the rows run 32 pixels at a time ([`Dispatch::Avx2`], and
-//! [`Dispatch::Avx512`], which uses the same AVX2 kernels); on aarch64 16 pixels at a time with
-//! NEON ([`Dispatch::Neon`]); elsewhere the portable scalar code.
+//! On x86-64 with AVX2 the rows, and the steps of the temporal average ([`FrameAverage`]), run
+//! 32 pixels at a time ([`Dispatch::Avx2`], and [`Dispatch::Avx512`], which uses the same AVX2
+//! kernels); on aarch64 16 pixels at a time with NEON ([`Dispatch::Neon`]); elsewhere the
+//! portable scalar code.
 
 use crate::error::{Error, Result};
 use crate::frame::{GrayImage, GrayView};
@@ -351,13 +352,45 @@ impl FrameAverage {
     /// `k` frames, replaces the frame by the average and returns the averaged signature (its
     /// `count` is `signature`'s). `k` must be a power of two in `1..=`[`MAX_TEMPORAL_FRAMES`]
     /// (1: the frame itself), else [`Error::Param`], and the signature valid
-    /// ([`GroundSignature::validate`]).
+    /// ([`GroundSignature::validate`]). Runs at [`Dispatch::Auto`]
+    /// ([`FrameAverage::smooth_dispatch`] chooses the level).
     pub fn smooth(
         &mut self,
         frame: &mut GrayImage,
         signature: &GroundSignature,
         k: u32,
     ) -> Result<GroundSignature> {
+        self.smooth_dispatch(frame, signature, k, Dispatch::Auto)
+    }
+
+    /// [`FrameAverage::smooth`] at a chosen dispatch level; every level gives the same bytes.
+    /// Errors as `smooth` does, and when the CPU cannot run the level (as
+    /// [`denoise_dispatch`] does); a refused frame is neither averaged nor changed.
+    ///
+    /// ```
+    /// use terrain_core::denoise::FrameAverage;
+    /// use terrain_core::frame::GrayImage;
+    /// use terrain_core::ground::GroundSignature;
+    /// use terrain_core::simd::Dispatch;
+    /// let sig = GroundSignature { mean: 40.0, std: 2.0, count: 12 };
+    /// let (mut fast, mut plain) = (FrameAverage::new(), FrameAverage::new());
+    /// for v in [40u8, 80, 81, 7] {
+    ///     let mut a = GrayImage::filled(37, 3, v)?;
+    ///     let mut b = a.clone();
+    ///     fast.smooth_dispatch(&mut a, &sig, 4, Dispatch::Auto)?;
+    ///     plain.smooth_dispatch(&mut b, &sig, 4, Dispatch::Scalar)?;
+    ///     assert_eq!(a, b);
+    /// }
+    /// # Ok::<(), terrain_core::Error>(())
+    /// ```
+    pub fn smooth_dispatch(
+        &mut self,
+        frame: &mut GrayImage,
+        signature: &GroundSignature,
+        k: u32,
+        dispatch: Dispatch,
+    ) -> Result<GroundSignature> {
+        let level = Level::new(dispatch)?;
         if !(k.is_power_of_two() && k <= MAX_TEMPORAL_FRAMES) {
             return Err(Error::param(
                 "temporal_frames",
@@ -380,7 +413,7 @@ impl FrameAverage {
         let w = 1.0 / f64::from(k);
         self.mean += (signature.mean - self.mean) * w;
         self.std += (signature.std - self.std) * w;
-        average_step(&mut self.acc, px, k.trailing_zeros());
+        level.average_step(&mut self.acc, px, k.trailing_zeros());
         self.frames += 1;
         Ok(GroundSignature {
             mean: self.mean,
@@ -390,27 +423,20 @@ impl FrameAverage {
     }
 }
 
-/// One step of [`FrameAverage::smooth`] with `k = 2^shift`: `avg += (frame - avg) / k` in 8.8
-/// fixed point (halves up), and the frame replaced by the average rounded to grey levels. The
-/// same loop is compiled for AVX2 where the CPU has it (the x86-64 baseline, SSE2, leaves it
-/// scalar: no 32-to-16-bit unsigned pack); integer arithmetic, so both give the same bytes.
-fn average_step(acc: &mut [u16], px: &mut [u8], shift: u32) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: this CPU runs AVX2.
-        return unsafe { average_step_avx2(acc, px, shift) };
-    }
-    average_step_portable(acc, px, shift)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn average_step_avx2(acc: &mut [u16], px: &mut [u8], shift: u32) {
-    average_step_portable(acc, px, shift)
-}
-
-#[inline(always)]
-fn average_step_portable(acc: &mut [u16], px: &mut [u8], shift: u32) {
+/// One step of [`FrameAverage::smooth`] with `k = 2^shift` (`shift <= 6`), the reference
+/// formula every level's kernel reproduces: `avg += (frame - avg) / k` in 8.8 fixed point
+/// (halves up) in 32-bit arithmetic, and the frame replaced by the average rounded to grey
+/// levels (halves up; the 8-bit result wraps as `as u8` does, which only an average above
+/// 255.5, never reached from frames, can meet).
+///
+/// The SIMD kernels compute the same in 16-bit lanes. With `P = p << 8` divisible by `k`
+/// and `a = k q + r` (`0 <= r < k`):
+/// `a + floor((P - a + k/2) / k) = a - (q + [r > k/2]) + (p << (8 - shift))`
+/// (`floor((k/2 - r) / k)` is 0 or -1), whose terms all fit 16 bits; the sum is the result,
+/// in `0..=65535`, so 16-bit wrapping on the way changes nothing. `r > k/2` never holds for
+/// `k <= 2`, and for `k >= 2`, `q + [r > k/2] = (a + k/2 - 1) >> shift`. With `k` = 1
+/// (`k/2 = 0`, `r = 0`) the result is `P`.
+fn average_step_scalar(acc: &mut [u16], px: &mut [u8], shift: u32) {
     let half = (1i32 << shift) >> 1;
     for (a, p) in acc.iter_mut().zip(px.iter_mut()) {
         // |step| <= |target - avg|, so the average stays between the frames' values.
@@ -494,6 +520,23 @@ impl Level {
             Level::Scalar => 0,
         };
         scalar::row3(filter, rows, out, done);
+    }
+
+    /// One step of the temporal average with `k = 2^shift` ([`average_step_scalar`]) over
+    /// `acc` and `px` (the same length): the SIMD kernels take whole blocks of 16 pixels, the
+    /// scalar loop the rest.
+    #[inline]
+    fn average_step(self, acc: &mut [u16], px: &mut [u8], shift: u32) {
+        debug_assert!(acc.len() == px.len() && shift <= 6);
+        let done = match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Level::Avx2` is only made when the CPU has AVX2; shift <= 6.
+            Level::Avx2 => unsafe { x86::average_step(acc, px, shift) },
+            #[cfg(target_arch = "aarch64")]
+            Level::Neon => neon::average_step(acc, px, shift),
+            Level::Scalar => 0,
+        };
+        average_step_scalar(&mut acc[done..], &mut px[done..], shift);
     }
 
     /// One output row of the 5x5 binomial filter from rows `y-2 ..= y+2`.
@@ -657,7 +700,8 @@ mod x86 {
     //! AVX2 kernels: 32 output pixels per step over the row's interior (the columns whose
     //! whole window lies inside the row), the last step overlapping the one before it when the
     //! interior is not a multiple of 32. They return how many interior pixels they wrote
-    //! (0 when the row is too narrow for one step); the scalar kernels do the rest.
+    //! (0 when the row is too narrow for one step); the scalar kernels do the rest. The
+    //! temporal average's step ([`average_step`]) runs 32 pixels at a time in 16-bit lanes.
     use super::{DIV9_MAGIC, Denoise};
     use std::arch::x86_64::*;
 
@@ -905,6 +949,119 @@ mod x86 {
             _mm256_add_epi16(acc_hi, times(hi)),
         )
     }
+
+    /// One step of the temporal average ([`super::average_step_scalar`]) over the first
+    /// `16 * (n / 16)` of the `n` pixels, in 16-bit lanes by the identity documented there:
+    /// `next = a - ((a + k/2 - 1) >> shift) + (p << (8 - shift))` (`a - (a >> shift) + ...`
+    /// for `k <= 2`) and the frame's pixel `(next + 128) >> 8` (wrapping). 32 pixels a step,
+    /// then one of 16; returns the pixels done (the scalar loop does the rest).
+    ///
+    /// # Safety
+    /// AVX2 available; `shift <= 6`.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn average_step(acc: &mut [u16], px: &mut [u8], shift: u32) -> usize {
+        debug_assert!(shift <= 6);
+        // SAFETY: the caller's.
+        unsafe {
+            if shift >= 2 {
+                average_step_with::<true>(acc, px, shift)
+            } else {
+                average_step_with::<false>(acc, px, shift)
+            }
+        }
+    }
+
+    /// `_mm256_avg_epu16` as one `vpavgw`. The intrinsic is written as a widening add that
+    /// LLVM matches back to `vpavgw`; on averages loaded just before (in
+    /// [`average_step_with`]) it kept them widened instead: two zero-extensions, two adds, two
+    /// shifts, two blends, a pack and a permute per vector (rustc 1.95).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn avg_epu16(a: __m256i, b: __m256i) -> __m256i {
+        let r: __m256i;
+        // SAFETY: `vpavgw` on registers only (AVX2, enabled here); no memory, no flags.
+        unsafe {
+            std::arch::asm!(
+                "vpavgw {r}, {a}, {b}",
+                r = lateout(ymm_reg) r,
+                a = in(ymm_reg) a,
+                b = in(ymm_reg) b,
+                options(pure, nomem, nostack, preserves_flags),
+            );
+        }
+        r
+    }
+
+    /// [`average_step`] with `(a + k/2 - 1) >> shift` as `vpavgw(a, k/2 - 2) >> (shift - 1)`
+    /// (`ROUND`, `k >= 4`: the average's 17-bit sum `a + k/2 - 1` is exact, then halved
+    /// `shift - 1` more times) or as `a >> shift` (`k <= 2`, where `a mod k > k/2` never holds).
+    ///
+    /// # Safety
+    /// AVX2 available; `shift <= 6`, and `shift >= 2` with `ROUND`, `shift <= 1` without.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn average_step_with<const ROUND: bool>(
+        acc: &mut [u16],
+        px: &mut [u8],
+        shift: u32,
+    ) -> usize {
+        let n = acc.len().min(px.len());
+        let (carry_in, down) = if ROUND {
+            (((1 << shift) >> 1) - 2, shift - 1)
+        } else {
+            (0, shift)
+        };
+        let carry_in = _mm256_set1_epi16(carry_in as i16);
+        let down = _mm_cvtsi32_si128(down as i32);
+        let up = _mm_cvtsi32_si128(8 - shift as i32);
+        let bias = _mm256_set1_epi16(128);
+        // The new averages of 16 lanes `a` and 16 pixels `p` (widened), and the pixels out
+        // (in the low bytes of 16-bit lanes).
+        let step = |a: __m256i, p: __m256i| {
+            let target = _mm256_sll_epi16(p, up);
+            // (a + k/2 - 1) >> shift, or a >> shift.
+            let over_k = if ROUND {
+                _mm256_srl_epi16(avg_epu16(a, carry_in), down)
+            } else {
+                _mm256_srl_epi16(a, down)
+            };
+            let next = _mm256_add_epi16(_mm256_sub_epi16(a, over_k), target);
+            (next, _mm256_srli_epi16::<8>(_mm256_add_epi16(next, bias)))
+        };
+        let (ap, pp) = (acc.as_mut_ptr(), px.as_mut_ptr());
+        let mut x = 0;
+        while x + 32 <= n {
+            // SAFETY: x + 32 <= n: the 32 averages and 32 pixels at x are inside both slices.
+            unsafe {
+                let a0 = _mm256_loadu_si256(ap.add(x).cast());
+                let a1 = _mm256_loadu_si256(ap.add(x + 16).cast());
+                let p0 = _mm256_cvtepu8_epi16(_mm_loadu_si128(pp.add(x).cast()));
+                let p1 = _mm256_cvtepu8_epi16(_mm_loadu_si128(pp.add(x + 16).cast()));
+                let (n0, o0) = step(a0, p0);
+                let (n1, o1) = step(a1, p1);
+                _mm256_storeu_si256(ap.add(x).cast(), n0);
+                _mm256_storeu_si256(ap.add(x + 16).cast(), n1);
+                // The pack interleaves the 128-bit halves of o0 and o1: put them back in order.
+                let out = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(o0, o1));
+                _mm256_storeu_si256(pp.add(x).cast(), out);
+            }
+            x += 32;
+        }
+        if x + 16 <= n {
+            // SAFETY: x + 16 <= n, as above with 16.
+            unsafe {
+                let a = _mm256_loadu_si256(ap.add(x).cast());
+                let p = _mm256_cvtepu8_epi16(_mm_loadu_si128(pp.add(x).cast()));
+                let (next, o) = step(a, p);
+                _mm256_storeu_si256(ap.add(x).cast(), next);
+                let out =
+                    _mm_packus_epi16(_mm256_castsi256_si128(o), _mm256_extracti128_si256::<1>(o));
+                _mm_storeu_si128(pp.add(x).cast(), out);
+            }
+            x += 16;
+        }
+        x
+    }
 }
 
 #[cfg(test)]
@@ -925,31 +1082,140 @@ mod tests {
         }
     }
 
-    /// The AVX2 build of the averaging loop and the portable one give the same bytes, for
-    /// every `k`, on random averages and frames.
+    /// The levels this CPU runs, with the kernel level each resolves to (Scalar first).
+    fn levels() -> Vec<(Dispatch, Level)> {
+        Dispatch::available()
+            .map(|d| (d, Level::new(d).unwrap()))
+            .collect()
+    }
+
+    /// Every level's step gives the bytes of the 32-bit formula on every input: each of the
+    /// 65,536 averages with each of the 256 pixels, for every `k` (the pixels run along the
+    /// averages, so neighbouring lanes differ in both).
     #[test]
-    fn average_step_levels_agree() {
+    fn average_step_is_exact_on_every_average_pixel_and_k_at_every_level() {
+        let levels = levels();
+        assert_eq!(levels[0].1, Level::Scalar, "Scalar runs the scalar loop");
+        let acc0: Vec<u16> = (0..=u16::MAX).collect();
         for shift in 0..=6 {
-            let n = 1000 + shift as usize;
-            let px0 = bytes(u64::from(shift), n);
-            let acc0: Vec<u16> = bytes(u64::from(shift) + 50, 2 * n)
-                .chunks(2)
-                .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                .collect();
-            let (mut acc1, mut px1) = (acc0.clone(), px0.clone());
-            average_step_portable(&mut acc1, &mut px1, shift);
-            let (mut acc2, mut px2) = (acc0.clone(), px0.clone());
-            average_step(&mut acc2, &mut px2, shift);
-            assert_eq!((acc1, px1), (acc2, px2), "shift {shift}");
+            for j in 0..=255u8 {
+                let px0: Vec<u8> = acc0.iter().map(|&a| (a as u8).wrapping_add(j)).collect();
+                let (mut want_acc, mut want_px) = (acc0.clone(), px0.clone());
+                average_step_scalar(&mut want_acc, &mut want_px, shift);
+                for &(d, level) in &levels[1..] {
+                    let (mut acc, mut px) = (acc0.clone(), px0.clone());
+                    level.average_step(&mut acc, &mut px, shift);
+                    if acc != want_acc || px != want_px {
+                        let i = (0..acc.len())
+                            .find(|&i| (acc[i], px[i]) != (want_acc[i], want_px[i]))
+                            .unwrap();
+                        panic!(
+                            "{d:?} shift {shift}: a {} p {}: got ({}, {}), want ({}, {})",
+                            acc0[i], px0[i], acc[i], px[i], want_acc[i], want_px[i]
+                        );
+                    }
+                }
+            }
         }
     }
 
+    /// Every level agrees with the scalar loop on every length from 0 to 100 and at unaligned
+    /// starts (the SIMD blocks of 32 and 16 and the scalar rest), and leaves the elements
+    /// outside the slices alone.
+    #[test]
+    fn average_step_levels_agree_on_every_length_and_start() {
+        for shift in 0..=6 {
+            for len in 0..=100usize {
+                let start = len % 7;
+                let n = start + len + 3;
+                let seed = u64::from(shift) * 1000 + len as u64;
+                let px0 = bytes(seed, n);
+                let acc0: Vec<u16> = bytes(seed + 500_000, 2 * n)
+                    .chunks(2)
+                    .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                    .collect();
+                let (mut want_acc, mut want_px) = (acc0.clone(), px0.clone());
+                let r = start..start + len;
+                average_step_scalar(&mut want_acc[r.clone()], &mut want_px[r.clone()], shift);
+                for (d, level) in levels() {
+                    let (mut acc, mut px) = (acc0.clone(), px0.clone());
+                    level.average_step(&mut acc[r.clone()], &mut px[r.clone()], shift);
+                    assert_eq!(
+                        (acc, px),
+                        (want_acc.clone(), want_px.clone()),
+                        "{d:?} shift {shift} len {len}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// `smooth_dispatch` gives the same frames and signatures at every level the CPU runs (on
+    /// a frame whose size is not a multiple of the SIMD blocks), `smooth` is its `Auto`, and a
+    /// level the CPU cannot run is refused before the frame is touched.
+    #[test]
+    fn smooth_dispatch_levels_agree_and_refuse_a_level_the_cpu_lacks() {
+        type Step = (Vec<u8>, GroundSignature);
+        let (w, h) = (37, 10);
+        for k in [1u32, 2, 8, 16, 64] {
+            // Per level, each frame's bytes and signature after the step.
+            let mut runs: Vec<(Dispatch, Vec<Step>)> = Vec::new();
+            for d in Dispatch::available().chain([Dispatch::Auto]) {
+                let mut avg = FrameAverage::new();
+                let mut out = Vec::new();
+                for f in 0..12u64 {
+                    let mut frame = GrayImage::from_vec(w, h, bytes(f + 77, w * h)).unwrap();
+                    let s = sig(30.0 + f as f64, 2.0 + (f % 3) as f64);
+                    let s = if d == Dispatch::Auto {
+                        avg.smooth(&mut frame, &s, k).unwrap()
+                    } else {
+                        avg.smooth_dispatch(&mut frame, &s, k, d).unwrap()
+                    };
+                    out.push((frame.as_raw().to_vec(), s));
+                }
+                runs.push((d, out));
+            }
+            for (d, out) in &runs[1..] {
+                assert_eq!(out, &runs[0].1, "{d:?} against Scalar, k {k}");
+            }
+        }
+        let foreign = if cfg!(target_arch = "aarch64") {
+            Dispatch::Avx2
+        } else {
+            Dispatch::Neon
+        };
+        let mut avg = FrameAverage::new();
+        let mut frame = GrayImage::filled(w, h, 40).unwrap();
+        avg.smooth(&mut frame, &sig(40.0, 1.0), 4).unwrap();
+        let mut frame = GrayImage::filled(w, h, 200).unwrap();
+        let e = avg
+            .smooth_dispatch(&mut frame, &sig(200.0, 1.0), 4, foreign)
+            .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                Error::Param {
+                    name: "dispatch",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!((avg.frames(), frame.get(0, 0)), (1, Some(200)));
+        avg.smooth_dispatch(&mut frame, &sig(200.0, 1.0), 4, Dispatch::Scalar)
+            .unwrap();
+        assert_eq!((avg.frames(), frame.get(0, 0)), (2, Some(80)));
+    }
+
     /// The average equals the rational recurrence `avg += (x - avg) / k` computed in i64
-    /// with round-half-up at 1/256, on random frames, for every `k`; it stays within the
-    /// range of the frames averaged.
+    /// with round-half-up at 1/256, on random frames, for every `k` at every level; it stays
+    /// within the range of the frames averaged.
     #[test]
     fn frame_average_equals_the_reference_recurrence() {
-        for k in [1u32, 2, 4, 8, 16, 32, 64] {
+        for (k, dispatch) in [1u32, 2, 4, 8, 16, 32, 64]
+            .into_iter()
+            .flat_map(|k| Dispatch::available().map(move |d| (k, d)))
+        {
             let (w, h) = (13, 7);
             let mut avg = FrameAverage::new();
             let mut reference: Vec<i64> = Vec::new();
@@ -963,7 +1229,8 @@ mod tests {
                     raw.iter().map(|&b| 100 + b % 16).collect()
                 };
                 let mut frame = GrayImage::from_vec(w, h, px.clone()).unwrap();
-                avg.smooth(&mut frame, &sig(30.0, 2.0), k).unwrap();
+                avg.smooth_dispatch(&mut frame, &sig(30.0, 2.0), k, dispatch)
+                    .unwrap();
                 if f == 0 {
                     reference = px.iter().map(|&p| i64::from(p) << 8).collect();
                 } else {
@@ -976,7 +1243,11 @@ mod tests {
                     lo[i] = lo[i].min(px[i]);
                     hi[i] = hi[i].max(px[i]);
                     let want = ((reference[i] + 128) >> 8) as u8;
-                    assert_eq!(frame.as_raw()[i], want, "k {k} frame {f} pixel {i}");
+                    assert_eq!(
+                        frame.as_raw()[i],
+                        want,
+                        "{dispatch:?} k {k} frame {f} pixel {i}"
+                    );
                     assert!((lo[i]..=hi[i]).contains(&want));
                 }
             }

@@ -240,9 +240,12 @@ impl Pipeline {
                 signature = ground_signature_with(buf.view(), &p.ground, kernels)?;
                 if p.denoise.temporal_frames > 1 {
                     // The signature is the filtered frames' averaged, not the average's own.
-                    signature = self
-                        .average
-                        .smooth(buf, &signature, p.denoise.temporal_frames)?;
+                    signature = self.average.smooth_dispatch(
+                        buf,
+                        &signature,
+                        p.denoise.temporal_frames,
+                        self.dispatch,
+                    )?;
                 }
                 buf.view()
             }

@@ -9,7 +9,7 @@
 //! most 65408); the 3x3 mean divides by 9 with [`DIV9_MAGIC`] (`(s * 14564) >> 17`, exact on
 //! that range), the binomial filters by rounding narrowing shifts (`vrshrn`: `(s + 8) >> 4`,
 //! `(s + 128) >> 8`). The median is the column-sort identity of the scalar kernel with
-//! `vmin`/`vmax`.
+//! `vmin`/`vmax`. The temporal average's step ([`average_step`]) runs in 16-bit lanes too.
 
 use super::{DIV9_MAGIC, Denoise};
 use std::arch::aarch64::*;
@@ -208,6 +208,70 @@ fn gauss5_neon(rows: &[&[u8]; 5], out: &mut [u8]) -> usize {
         store(out, x, vrshrn_high_n_u16::<8>(vrshrn_n_u16::<8>(lo), hi));
     }
     covered(w, 2)
+}
+
+/// One step of the temporal average ([`super::average_step_scalar`]) over the first
+/// `16 * (n / 16)` of the `n` pixels, in 16-bit lanes by the identity documented there:
+/// `next = a - ((a + k/2 - 1) >> shift) + (p << (8 - shift))` (`a - (a >> shift) + ...` for
+/// `k <= 2`) and the frame's pixel `(next + 128) >> 8` (`vrshrn`, whose rounding add does not
+/// overflow and whose narrow keeps the low byte, as the scalar `as u8` does). Returns the
+/// pixels done (the scalar loop does the rest). `shift <= 6`.
+#[inline]
+pub(super) fn average_step(acc: &mut [u16], px: &mut [u8], shift: u32) -> usize {
+    debug_assert!(shift <= 6);
+    // SAFETY: every aarch64 CPU has NEON.
+    unsafe {
+        if shift >= 2 {
+            average_step_neon::<true>(acc, px, shift)
+        } else {
+            average_step_neon::<false>(acc, px, shift)
+        }
+    }
+}
+
+/// [`average_step`] with `(a + k/2 - 1) >> shift` as `vrhadd(a, k/2 - 2) >> (shift - 1)`
+/// (`ROUND`, `k >= 4`: the rounding halving add's 17-bit sum `a + k/2 - 1` is exact) or as
+/// `a >> shift` (`k <= 2`, where `a mod k > k/2` never holds).
+#[target_feature(enable = "neon")]
+fn average_step_neon<const ROUND: bool>(acc: &mut [u16], px: &mut [u8], shift: u32) -> usize {
+    let (carry_in, down) = if ROUND {
+        (((1u16 << shift) >> 1) - 2, shift - 1)
+    } else {
+        (0, shift)
+    };
+    let carry_in = vdupq_n_u16(carry_in);
+    // Negative counts shift right.
+    let down = vdupq_n_s16(-(down as i16));
+    let up = vdupq_n_s16(8 - shift as i16);
+    let step = |a: uint16x8_t, p: uint8x8_t| {
+        let target = vshlq_u16(vmovl_u8(p), up);
+        // (a + k/2 - 1) >> shift, or a >> shift.
+        let over_k = if ROUND {
+            vshlq_u16(vrhaddq_u16(a, carry_in), down)
+        } else {
+            vshlq_u16(a, down)
+        };
+        vaddq_u16(vsubq_u16(a, over_k), target)
+    };
+    let mut done = 0;
+    for (a, p) in acc.chunks_exact_mut(16).zip(px.chunks_exact_mut(16)) {
+        let a: &mut [u16; 16] = a.try_into().unwrap();
+        let p: &mut [u8; 16] = p.try_into().unwrap();
+        // SAFETY: `a` is 16 and `p` 16 readable and writable elements.
+        unsafe {
+            let v = vld1q_u8(p.as_ptr());
+            let n0 = step(vld1q_u16(a.as_ptr()), vget_low_u8(v));
+            let n1 = step(vld1q_u16(a.as_ptr().add(8)), vget_high_u8(v));
+            vst1q_u16(a.as_mut_ptr(), n0);
+            vst1q_u16(a.as_mut_ptr().add(8), n1);
+            vst1q_u8(
+                p.as_mut_ptr(),
+                vrshrn_high_n_u16::<8>(vrshrn_n_u16::<8>(n0), n1),
+            );
+        }
+        done += 16;
+    }
+    done
 }
 
 #[cfg(test)]
