@@ -527,6 +527,40 @@ mod tests {
         }
     }
 
+    /// With `low_light()` (filter, temporal average, landmarks required) every dispatch level
+    /// gives the reports, masks and denoised frames of the forced scalar path, frame after
+    /// frame, while the average builds up and the rover moves.
+    #[test]
+    fn low_light_reports_are_the_same_at_every_level() {
+        use crate::simd::Dispatch;
+        let scene = dim_scene(24);
+        let params = PipelineParams {
+            denoise: DenoiseParams::low_light(),
+            ..PipelineParams::default()
+        };
+        let frames: Vec<GrayImage> = (0..12u64)
+            .map(|i| scene.render_image(0.004 * (i / 4) as f64, 300 + i).unwrap())
+            .collect();
+        let run = |level: Dispatch| {
+            let mut p = Pipeline::new(params).unwrap();
+            p.set_dispatch(level).unwrap();
+            let mut out = Vec::new();
+            for (i, f) in frames.iter().enumerate() {
+                let report = p.process(f.view(), i as f64 * 0.25).unwrap().clone();
+                let denoised = p.denoised.as_ref().map(|d| d.as_raw().to_vec());
+                let mask = p.landmark_mask().unwrap().as_raw().to_vec();
+                out.push((report, denoised, mask, p.average.frames()));
+            }
+            out
+        };
+        let want = run(Dispatch::Scalar);
+        // Every frame was filtered and joined the average.
+        assert_eq!(want.last().unwrap().3, frames.len() as u64);
+        for level in Dispatch::available().chain([Dispatch::Auto]) {
+            assert!(run(level) == want, "{level:?} against Scalar");
+        }
+    }
+
     /// A frame refused for its timestamp, filtered or not, leaves the average as it was, and a
     /// detector reset starts the average again: the reports equal a pipeline's that never saw
     /// the frame.
