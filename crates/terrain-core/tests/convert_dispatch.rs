@@ -412,6 +412,53 @@ fn fused_kernels_agree() {
     }
 }
 
+/// Sizes that take the vertical-first kernel with 16-bit column sums for large ratios
+/// (`resize_narrow16` in `convert/resize/x86.rs`; the plans are checked in `convert/resize.rs`'s
+/// `narrow16_plans`): ratios from 2.5 to 12.8, 8 and 16 taps per output, `f32` and
+/// multiply-shift divisions, 1 to 8 pairs of rows per output row (an odd row paired with itself)
+/// and beyond (the general vertical pass), the largest column sums (`255 * 127`), sources and
+/// outputs that are not a multiple of 16 or 32 columns or of the period (the last step moved
+/// back), 16 and 17 outputs, one output row, and the neighbours on other paths (15 outputs,
+/// 1-pixel outputs). Random, all-0 and all-255 frames with padded rows, then sub-views of a
+/// larger frame.
+#[test]
+fn large_ratio_kernels_agree() {
+    let cases = [
+        (1280, 720, 200, 150),  // 6.4 x 4.8: 8 taps, 3 pairs
+        (1920, 1080, 200, 150), // 9.6 x 7.2: 16 taps, 4 pairs
+        (500, 500, 200, 100),   // 2.5 x 5: 5 rows, the last paired with itself
+        (1200, 600, 100, 50),   // 12 x 12: 6 pairs
+        (1220, 610, 100, 50),   // 12.2 x 12.2: 7 pairs
+        (1283, 720, 201, 150),  // multiply-shift; 201 outputs, 1283 columns
+        (1921, 1080, 200, 150), // multiply-shift, 16 taps
+        (300, 254, 47, 16),     // 9 pairs: the general vertical pass; sums up to 255 * 127
+        (300, 254, 33, 18),     // 8 pairs, sums up to 255 * 127
+        (1280, 1000, 100, 50),  // 10 pairs
+        (200, 480, 17, 40),     // 17 outputs: the last step moved back
+        (200, 480, 16, 40),     // one step of 16 outputs
+        (200, 480, 15, 40),     // 15 outputs: the other loop
+        (640, 96, 64, 1),       // one output row
+        (1920, 1080, 1, 1),     // one pixel: the other paths
+        (700, 300, 1, 30),
+    ];
+    agree_on(&cases, 59);
+    let mut rng = reference::Prng(61);
+    for &(w, h, dw, dh) in &cases[..12] {
+        let (x, y, stride, total_h) = (7, 3, w + 21, h + 5);
+        for data in [
+            (0..stride * total_h)
+                .map(|_| rng.byte())
+                .collect::<Vec<u8>>(),
+            vec![255u8; stride * total_h],
+        ] {
+            let whole = GrayView::new(&data, w + 21, total_h, stride).unwrap();
+            let view = whole.sub_view(x, y, w, h).unwrap();
+            every_level_resizes_as_scalar(view, dw, dh)
+                .unwrap_or_else(|e| panic!("sub-view at ({x}, {y}): {e}"));
+        }
+    }
+}
+
 /// Exact halving (its own AVX2 kernel from 32 outputs on): widths around its 32-output blocks,
 /// one row, odd and even sizes, and 31 outputs (the other paths).
 #[test]

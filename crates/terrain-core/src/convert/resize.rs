@@ -79,6 +79,13 @@ pub struct ResizeScratch {
     /// taps: the column weights as `i16`, `taps16` (8 or 16; 0: not available) per column.
     x_weights16: Vec<i16>,
     taps16: usize,
+    /// With `taps16`: the same weights divided by `gcd(src_w, dst_w)`, with the divisor they
+    /// go with (`(src_w / gcd) * (src_h / gcd(src_h, dst_h))`, the same rounding) as an `f32`
+    /// reciprocal ([`div_f32`]) or else a multiply-shift (the AVX2 kernel `resize_narrow16`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    x_weights16r: Vec<i16>,
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    div16r: Option<DivPlan>,
     /// The 16-bit column sums of the AVX2 and NEON vertical-first kernels.
     cols16: Vec<u16>,
     /// Weighted column sums of the current output row.
@@ -87,6 +94,10 @@ pub struct ResizeScratch {
     /// The tables of the horizontal-first AVX2 path (mild ratios; see [`HFirst`]).
     hfirst: HFirst,
 }
+
+/// A divisor `d` of 32-bit sums with its `f32` reciprocal ([`div_f32`]) or, when that is not
+/// exact, its multiply-shift ([`magic_divisor`]).
+type DivPlan = (u64, Option<f32>, Option<(u64, u32)>);
 
 /// The horizontal-first resize (AVX2) for mild ratios: each source row is first reduced
 /// horizontally to `dw` 16-bit sums, 8 outputs per vector (two groups of 4 outputs, each group
@@ -550,6 +561,19 @@ impl ResizeScratch {
                 }
             }
         }
+        self.x_weights16r.clear();
+        self.div16r = None;
+        if self.taps16 > 0 {
+            let gx = gcd(swu, dwu);
+            let d = (swu / gx) * (shu / g);
+            let inv = div_f32(d);
+            let magic = magic_divisor(d).filter(|_| inv.is_none());
+            if inv.is_some() || magic.is_some() {
+                self.x_weights16r
+                    .extend(self.x_weights16.iter().map(|&w| (w as u64 / gx) as i16));
+                self.div16r = Some((d, inv, magic));
+            }
+        }
         self.hfirst
             .prepare((sw, sh, dw, dh), &self.y_span, &self.y_weights);
         self.sizes = (sw, sh, dw, dh);
@@ -594,12 +618,12 @@ fn magic_divisor(d: u64) -> Option<(u64, u32)> {
 /// outputs per shuffle and `pmaddwd`), then adds up the reduced rows (in registers, two output
 /// rows at a time where it can, when the sums fit 16 bits and the weights bytes);
 /// otherwise it sums two source rows per instruction over 32 or 64 columns (16-bit sums when
-/// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time,
-/// dividing by a multiply and a shift. The NEON level (aarch64) copies equal sizes, halves
-/// exactly at any width (`vpaddlq_u8` pair sums), and runs the vertical-first plans with 16- or
-/// 32-bit sums; the horizontal-first plans, sources under 16 columns that need 32-bit sums and
-/// sources of 2^23 pixels or more take the portable loops there. Every path gives the same
-/// bytes as the portable one.
+/// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time
+/// (16 with the 16-bit sums, by the column weights divided by `gcd(src_w, dst_w)`), dividing by
+/// a multiply and a shift or an exact `f32` multiply. The NEON level (aarch64) copies equal
+/// sizes, halves exactly at any width (`vpaddlq_u8` pair sums), and runs the vertical-first
+/// plans with 16- or 32-bit sums; the horizontal-first plans, sources under 16 columns that
+/// need 32-bit sums and sources of 2^23 pixels or more take the portable loops there. Every path gives the same bytes as the portable one.
 pub fn resize_area_with(
     src: GrayView<'_>,
     dst: &mut GrayImage,
@@ -677,6 +701,8 @@ pub fn resize_area_with(
                 .map(|(d, m)| (scratch.y_weights_narrow.as_slice(), d, m)),
             x_weights16: &scratch.x_weights16,
             taps16: scratch.taps16,
+            x_weights16r: &scratch.x_weights16r,
+            div16r: scratch.div16r,
         };
         // SAFETY: `use_avx2` checked that this CPU runs AVX2; `cols` and `cols16` are padded
         // as required.
@@ -1003,5 +1029,57 @@ mod tests {
         assert_eq!(plan(200, 150, 74, 56), None);
         assert_eq!(plan(320, 240, 118, 89), None);
         assert_eq!(plan(640, 480, 237, 178), None);
+    }
+}
+
+#[cfg(test)]
+mod narrow16_tests {
+    use super::*;
+
+    /// The plans of the AVX2 kernel `resize_narrow16` (vertical-first, 16-bit column sums, the
+    /// column weights reduced by `gcd(src_w, dst_w)`) for the sizes of `tests/convert_dispatch.rs`'s
+    /// `large_ratio_kernels_agree`: `(taps16, f32 division, most row pairs of an output row)`,
+    /// and the neighbours that take other paths.
+    #[test]
+    fn narrow16_plans() {
+        let plan = |sw, sh, dw, dh| {
+            let mut s = ResizeScratch::default();
+            s.prepare(sw, sh, dw, dh);
+            let taken = !s.hfirst.ok
+                && s.narrow.is_some()
+                && s.taps16 > 0
+                && s.div16r.is_some()
+                && s.x_weights16r.len() == s.x_weights16.len()
+                && sw >= 32
+                && dw >= 16;
+            let (d, inv, magic) = s.div16r?;
+            // The reduced weights give the same sums divided by `gcd(sw, dw)`.
+            let gx = gcd(sw as u64, dw as u64);
+            assert!(
+                s.x_weights16
+                    .iter()
+                    .zip(&s.x_weights16r)
+                    .all(|(&a, &b)| a as u64 == b as u64 * gx)
+            );
+            assert_eq!(d * gx * gcd(sh as u64, dh as u64), (sw * sh) as u64);
+            assert!(inv.is_some() != magic.is_some());
+            let pairs = s.y_span.iter().map(|&(_, a, b)| (b - a).div_ceil(2)).max();
+            taken.then_some((s.taps16, inv.is_some(), pairs.unwrap_or(0)))
+        };
+        assert_eq!(plan(1280, 720, 200, 150), Some((8, true, 3)));
+        assert_eq!(plan(1920, 1080, 200, 150), Some((16, true, 4)));
+        assert_eq!(plan(500, 500, 200, 100), Some((8, true, 3)));
+        assert_eq!(plan(1200, 600, 100, 50), Some((16, true, 6)));
+        assert_eq!(plan(1220, 610, 100, 50), Some((16, true, 7)));
+        assert_eq!(plan(1283, 720, 201, 150), Some((8, false, 3)));
+        assert_eq!(plan(1921, 1080, 200, 150), Some((16, false, 4)));
+        assert_eq!(plan(300, 254, 47, 16), Some((8, true, 9)));
+        assert_eq!(plan(300, 254, 33, 18), Some((16, true, 8)));
+        assert_eq!(plan(1280, 1000, 100, 50), Some((16, true, 10)));
+        assert_eq!(plan(200, 480, 17, 40), Some((16, true, 6)));
+        assert_eq!(plan(200, 480, 16, 40), Some((16, true, 6)));
+        // Not taken: an output under 16 columns, the horizontal-first plans.
+        assert_eq!(plan(200, 480, 15, 40), None);
+        assert_eq!(plan(640, 480, 200, 150), None);
     }
 }

@@ -5,7 +5,7 @@
 //! arithmetic is exact integer arithmetic (and an `f32` division only where `div_f32` proved it
 //! exact), so the bytes are the scalar path's. The AVX-512 level runs these kernels too.
 
-use super::{HFirst, Ub, horizontal_scalar, vertical_scalar};
+use super::{DivPlan, HFirst, Ub, horizontal_scalar, vertical_scalar};
 use crate::frame::{GrayImage, GrayView};
 use std::arch::x86_64::*;
 
@@ -31,6 +31,10 @@ pub(super) struct Plan<'a> {
     /// for 16-bit column sums.
     pub(super) x_weights16: &'a [i16],
     pub(super) taps16: usize,
+    /// `x_weights16` divided by `gcd(src_w, dst_w)` (empty when not made), and the divisor
+    /// of those sums: `(d, f32 reciprocal, multiply-shift)`.
+    pub(super) x_weights16r: &'a [i16],
+    pub(super) div16r: Option<DivPlan>,
 }
 
 /// [`vertical_strip`] with the reduced 8-bit row weights `wts` (each <= 64, their sum <= 257):
@@ -435,6 +439,25 @@ pub(super) unsafe fn resize_rows(
             .last()
             .is_some_and(|&f| f + t16 <= cols16.len());
     if let Some(narrow) = narrow.filter(|_| in_bounds16) {
+        if let Some((d, inv, magic)) = plan
+            .div16r
+            .filter(|_| dw >= 16 && sw >= 32 && plan.x_weights16r.len() == plan.x_weights16.len())
+        {
+            let div = match (inv, magic) {
+                (Some(inv), _) => Some(Div32::F32(_mm256_set1_ps(inv))),
+                (None, Some((m, k))) => Some(Div32::Magic(
+                    _mm256_set1_epi64x(m as i64),
+                    _mm_cvtsi32_si128(k as i32),
+                )),
+                (None, None) => None,
+            };
+            if let Some(div) = div {
+                // SAFETY: AVX2 (this function's); `in_bounds16`: every output's taps inside
+                // `cols16` and the tables.
+                unsafe { resize_narrow16(src, dst, plan, narrow, cols16, (d, div)) };
+                return true;
+            }
+        }
         for (out, &(y0, wa, wb)) in dst.rows_mut().zip(plan.y_span) {
             let wts = &narrow[wa..wb];
             assert!(
@@ -1451,5 +1474,242 @@ unsafe fn resize_fused(
             unsafe { singles[na - 1](&rows, (wa, &[]), outs, hf, div) };
             r += 1;
         }
+    }
+}
+
+/// The most row pairs of an output row [`narrow_cols`] takes (more: [`vertical_strip16`]).
+const NARROW_PAIRS: usize = 8;
+
+/// The 16-bit column sums of one output row (`NP` pairs of source rows `rows`, the byte weights
+/// of each pair in `w` as the two bytes of every word, an odd last row paired with itself at
+/// weight 0) into `cols` in column order, `32 V` columns a step (the last step moved back to end
+/// at `sw`): per pair and 32 columns two loads, two `punpck` and two `pmaddubsw`, added.
+///
+/// # Safety
+/// Each pointer of `rows` must point at `sw >= 32 V` readable bytes, `cols` at `sw` writable
+/// sums; the sums fit 16 bits (the `narrow` plan).
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn narrow_cols<const NP: usize, const V: usize>(
+    rows: &[(*const u8, *const u8); NARROW_PAIRS],
+    w: &[__m256i; NARROW_PAIRS],
+    sw: usize,
+    cols: *mut u16,
+) {
+    let mut at = 0;
+    while at < sw {
+        let x = at.min(sw - 32 * V);
+        let mut acc = [[_mm256_setzero_si256(); 2]; V];
+        for p in 0..NP {
+            for (v, acc) in acc.iter_mut().enumerate() {
+                // SAFETY: bytes `x .. x + 32 V <= sw` of the pair's rows (the caller's
+                // guarantee).
+                let (a, b) = unsafe {
+                    (
+                        _mm256_loadu_si256(rows[p].0.add(x + 32 * v).cast()),
+                        _mm256_loadu_si256(rows[p].1.add(x + 32 * v).cast()),
+                    )
+                };
+                let lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(a, b), w[p]);
+                let hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(a, b), w[p]);
+                acc[0] = _mm256_add_epi16(acc[0], lo);
+                acc[1] = _mm256_add_epi16(acc[1], hi);
+            }
+        }
+        for (v, [lo, hi]) in acc.into_iter().enumerate() {
+            // lo: columns 0-7 | 16-23, hi: 8-15 | 24-31 of the 32 from `x + 32 v`.
+            // SAFETY: sums `x .. x + 32 V <= sw` of `cols`.
+            unsafe {
+                let c = cols.add(x + 32 * v);
+                _mm256_storeu_si256(c.cast(), _mm256_permute2x128_si256::<0x20>(lo, hi));
+                _mm256_storeu_si256(c.add(16).cast(), _mm256_permute2x128_si256::<0x31>(lo, hi));
+            }
+        }
+        at = x + 32 * V;
+    }
+}
+
+/// One output row from the 16-bit column sums `cols` by the reduced weights
+/// (`plan.x_weights16r`, `T` = `taps16` per output), 16 outputs a step (the last moved back to
+/// end at `dw`): per output one `pmaddwd` of its taps (two outputs per vector when `T == 8`),
+/// the products added by `vphaddd` (and a lane add when `T == 16`), `half` added, divided, packed.
+///
+/// # Safety
+/// `cols[x_first[o] .. x_first[o] + T]` must be readable and `x_weights16r` hold `T` weights for
+/// every output `o < dw` (`dw >= 16`, `out` `dw` writable bytes), the sums as the plan guarantees.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn narrow_row<const T: usize>(
+    cols: *const u16,
+    plan: &Plan<'_>,
+    out: *mut u8,
+    dw: usize,
+    half: __m256i,
+    div: Div32,
+) {
+    let (xf, w) = (plan.x_first.as_ptr(), plan.x_weights16r.as_ptr());
+    // SAFETY (both closures): outputs below `dw`, their taps and weights in bounds (the caller's
+    // guarantee).
+    let col = |o: usize| unsafe { cols.add(*xf.add(o)) };
+    // The sums of outputs `o .. o + 8`: `T == 8` as [0 2 4 6 | 1 3 5 7], else in order.
+    let eight = |o: usize| -> __m256i {
+        unsafe {
+            let wp = w.add(o * T);
+            if T == 8 {
+                // Vector `j`: outputs `o + 2 j` and `o + 2 j + 1`, their weights contiguous.
+                let v: [__m256i; 4] = std::array::from_fn(|j| {
+                    let c = _mm256_inserti128_si256::<1>(
+                        _mm256_castsi128_si256(_mm_loadu_si128(col(o + 2 * j).cast())),
+                        _mm_loadu_si128(col(o + 2 * j + 1).cast()),
+                    );
+                    _mm256_madd_epi16(c, _mm256_loadu_si256(wp.add(16 * j).cast()))
+                });
+                hadd_epi32(hadd_epi32(v[0], v[1]), hadd_epi32(v[2], v[3]))
+            } else {
+                let v: [__m256i; 8] = std::array::from_fn(|j| {
+                    _mm256_madd_epi16(
+                        _mm256_loadu_si256(col(o + j).cast()),
+                        _mm256_loadu_si256(wp.add(16 * j).cast()),
+                    )
+                });
+                let a = hadd_epi32(hadd_epi32(v[0], v[1]), hadd_epi32(v[2], v[3]));
+                let b = hadd_epi32(hadd_epi32(v[4], v[5]), hadd_epi32(v[6], v[7]));
+                _mm256_add_epi32(
+                    _mm256_permute2x128_si256::<0x20>(a, b),
+                    _mm256_permute2x128_si256::<0x31>(a, b),
+                )
+            }
+        }
+    };
+    // `T == 8`: bytes [0 2 .. 14 1 3 .. 15] to order.
+    let unzip = _mm_setr_epi8(0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5, 13, 6, 14, 7, 15);
+    let mut o = 0;
+    while o < dw {
+        let at = o.min(dw - 16);
+        let q0 = div.apply(_mm256_add_epi32(eight(at), half));
+        let q1 = div.apply(_mm256_add_epi32(eight(at + 8), half));
+        let b = if T == 8 {
+            // Words [0 2 4 6 8 10 12 14 | 1 3 .. 15].
+            let q = _mm256_packus_epi32(q0, q1);
+            let b = _mm_packus_epi16(_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q));
+            _mm_shuffle_epi8(b, unzip)
+        } else {
+            // [0-3 8-11 | 4-7 12-15] as words, then in order.
+            let q = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(q0, q1));
+            _mm_packus_epi16(_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q))
+        };
+        // SAFETY: outputs `at .. at + 16 <= dw`.
+        unsafe { _mm_storeu_si128(out.add(at).cast(), b) };
+        o += 16;
+    }
+}
+
+/// `_mm256_hadd_epi32` as one `vphaddd` (rustc 1.95 rewrote the intrinsic into two `vshufps`
+/// and an add).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hadd_epi32(a: __m256i, b: __m256i) -> __m256i {
+    let r: __m256i;
+    // SAFETY: `vphaddd` on registers only (AVX2, enabled here); no memory, no flags.
+    unsafe {
+        std::arch::asm!(
+            "vphaddd {r}, {a}, {b}",
+            r = lateout(ymm_reg) r,
+            a = in(ymm_reg) a,
+            b = in(ymm_reg) b,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    r
+}
+
+/// The vertical-first resize with 16-bit column sums (the `narrow` plan with `taps16`) for
+/// large ratios: per output row its source rows in pairs by [`narrow_cols`] (or
+/// [`vertical_strip16`] beyond [`NARROW_PAIRS`] pairs) into `cols16`, then [`narrow_row`] by the
+/// weights reduced by `gcd(src_w, dst_w)` and their divisor `d`.
+///
+/// # Safety
+/// The CPU must support AVX2; `plan` must hold the `narrow` tables of this resize with `taps16`
+/// and `x_weights16r` (`dw >= 16`, `sw >= 32`) and every output's taps inside `cols16` (as
+/// `resize_rows` checks: `in_bounds16`).
+#[target_feature(enable = "avx2")]
+unsafe fn resize_narrow16(
+    src: GrayView<'_>,
+    dst: &mut GrayImage,
+    plan: &Plan<'_>,
+    narrow: &[u8],
+    cols16: &mut [u16],
+    (d, div): (u64, Div32),
+) {
+    let (sw, sh, dw) = (src.width(), src.height(), dst.width());
+    assert!(
+        dw >= 16
+            && sw >= 32
+            && cols16.len() >= sw
+            && plan.x_weights16r.len() == dw * plan.taps16
+            && matches!(plan.taps16, 8 | 16),
+        "the tables were made for these sizes"
+    );
+    type Cols = unsafe fn(
+        &[(*const u8, *const u8); NARROW_PAIRS],
+        &[__m256i; NARROW_PAIRS],
+        usize,
+        *mut u16,
+    );
+    macro_rules! kernels {
+        ($v:literal) => {
+            [
+                narrow_cols::<1, $v> as Cols,
+                narrow_cols::<2, $v>,
+                narrow_cols::<3, $v>,
+                narrow_cols::<4, $v>,
+                narrow_cols::<5, $v>,
+                narrow_cols::<6, $v>,
+                narrow_cols::<7, $v>,
+                narrow_cols::<8, $v>,
+            ]
+        };
+    }
+    // 64 columns a step from 64 columns on.
+    let kernels: [Cols; NARROW_PAIRS] = if sw >= 64 { kernels!(2) } else { kernels!(1) };
+    let half = _mm256_set1_epi32((d / 2) as i32);
+    let (bytes, stride) = (src.as_bytes(), src.stride());
+    let mut pairs = [(std::ptr::null::<u8>(), std::ptr::null::<u8>()); NARROW_PAIRS];
+    let mut w = [_mm256_setzero_si256(); NARROW_PAIRS];
+    for (out, &(y0, wa, wb)) in dst.rows_mut().zip(plan.y_span) {
+        let wts = &narrow[wa..wb];
+        let n = wts.len();
+        assert!(
+            n >= 1 && y0 + n <= sh,
+            "the row tables cover rows of the source"
+        );
+        let np = n.div_ceil(2);
+        if np <= NARROW_PAIRS {
+            for (i, (pair, ww)) in pairs.iter_mut().zip(w.iter_mut()).take(np).enumerate() {
+                let (ya, yb) = (y0 + 2 * i, (y0 + 2 * i + 1).min(y0 + n - 1));
+                *pair = (bytes[ya * stride..].as_ptr(), bytes[yb * stride..].as_ptr());
+                let wb = if 2 * i + 1 < n { wts[2 * i + 1] } else { 0 };
+                *ww = _mm256_set1_epi16(i16::from_le_bytes([wts[2 * i], wb]));
+            }
+            // SAFETY: every pointer is a row of the source (`sw` bytes readable, rows end at
+            // `y0 + n <= sh`), `cols16` holds `sw` sums.
+            unsafe { kernels[np - 1](&pairs, &w, sw, cols16.as_mut_ptr()) };
+        } else {
+            let mut at = 0;
+            while at < sw {
+                let x = at.min(sw - 32);
+                // SAFETY: rows `y0 .. y0 + n` exist, columns `x .. x + 32` too.
+                unsafe { vertical_strip16::<1>(src, y0, wts, x, &mut cols16[x..x + 32]) };
+                at = x + 32;
+            }
+        }
+        // SAFETY: `in_bounds16` (the caller's guarantee), `out` is `dw` bytes.
+        unsafe {
+            if plan.taps16 == 8 {
+                narrow_row::<8>(cols16.as_ptr(), plan, out.as_mut_ptr(), dw, half, div)
+            } else {
+                narrow_row::<16>(cols16.as_ptr(), plan, out.as_mut_ptr(), dw, half, div)
+            }
+        };
     }
 }
