@@ -22,8 +22,8 @@
 //! level per call with [`to_gray_dispatch`] and [`ResizeScratch::with_dispatch`]; `Auto` (the
 //! default) follows [`crate::simd::default_dispatch`]. At [`Dispatch::Neon`] (aarch64) the
 //! conversions run NEON kernels (16 pixels per step, `convert/neon.rs`), and so does the resize
-//! for equal sizes, exact halving and the vertical-first plans
-//! (`convert/resize/neon.rs`; the portable loops for the rest).
+//! for equal sizes, exact halving, the horizontal-first plans of the mild ratios and the
+//! vertical-first plans (`convert/resize/neon.rs`; the portable loops for the rest).
 
 use crate::error::{FrameError, Result};
 use crate::frame::{GrayImage, needed_len};

@@ -11,7 +11,7 @@
 //! painter of the connected components has a kernel at every level too; the conversions to grey
 //! and the denoiser follow the same levels with kernels of their own ([`crate::convert`],
 //! [`crate::denoise`]: AVX2 for both x86-64 levels, NEON on aarch64), and so does the area
-//! resize (on aarch64 for its vertical-first plans and exact halving).
+//! resize (on aarch64 for exact halving, the mild ratios and the vertical-first plans).
 //!
 //! [`Dispatch::Auto`] (the default everywhere) picks [`default_dispatch`]: the best level the
 //! CPU supports unless [`set_default_dispatch`] chose another. A pipeline or a region scratch

@@ -1,7 +1,8 @@
 //! The area-averaging resize: each output pixel is the mean of the source area it covers,
 //! weighted by overlap, rounded half up (exact integer arithmetic). The public items are
 //! re-exported by [`crate::convert`]. AVX2 kernels are in `resize/x86.rs`, NEON ones (exact
-//! halving, vertical-first with 16- and 32-bit sums) in `resize/neon.rs`.
+//! halving, horizontal-first on the mild ratios, vertical-first with 16- and 32-bit sums) in
+//! `resize/neon.rs`.
 
 #[cfg(target_arch = "x86_64")]
 use super::use_avx2;
@@ -93,6 +94,9 @@ pub struct ResizeScratch {
     cols64: Vec<u64>,
     /// The tables of the horizontal-first AVX2 path (mild ratios; see [`HFirst`]).
     hfirst: HFirst,
+    /// The tables of the horizontal-first NEON path (`resize/neon.rs`), made on its first use.
+    #[cfg(target_arch = "aarch64")]
+    neon: neon::HPlan,
 }
 
 /// A divisor `d` of 32-bit sums with its `f32` reciprocal ([`div_f32`]) or, when that is not
@@ -621,9 +625,12 @@ fn magic_divisor(d: u64) -> Option<(u64, u32)> {
 /// the row weights, divided by `gcd(src_h, dst_h)`, are small), then 8 output pixels at a time
 /// (16 with the 16-bit sums, by the column weights divided by `gcd(src_w, dst_w)`), dividing by
 /// a multiply and a shift or an exact `f32` multiply. The NEON level (aarch64) copies equal
-/// sizes, halves exactly at any width (`vpaddlq_u8` pair sums), and runs the vertical-first
-/// plans with 16- or 32-bit sums; the horizontal-first plans, sources under 16 columns that
-/// need 32-bit sums and sources of 2^23 pixels or more take the portable loops there. Every path gives the same bytes as the portable one.
+/// sizes, halves exactly at any width (`vpaddlq_u8` pair sums), reduces each source row first
+/// on the mild ratios (at most 5 taps an output and 6 source rows an output row: `vqtbl`
+/// gathers and byte-weight multiplies), and runs the vertical-first plans with 16- or 32-bit
+/// sums for the rest; sources under 16 columns that need 32-bit sums and sources of 2^23
+/// pixels or more take the portable loops there. Every path gives the same bytes as the
+/// portable one.
 pub fn resize_area_with(
     src: GrayView<'_>,
     dst: &mut GrayImage,
@@ -1037,8 +1044,8 @@ mod narrow16_tests {
     use super::*;
 
     /// The plans of the AVX2 kernel `resize_narrow16` (vertical-first, 16-bit column sums, the
-    /// column weights reduced by `gcd(src_w, dst_w)`) for the sizes of `tests/convert_dispatch.rs`'s
-    /// `large_ratio_kernels_agree`: `(taps16, f32 division, most row pairs of an output row)`,
+    /// column weights reduced by `gcd(src_w, dst_w)`) for the sizes of
+    /// `tests/convert_dispatch.rs`'s `large_ratio_kernels_agree`: `(taps16, f32 division, most row pairs of an output row)`,
     /// and the neighbours that take other paths.
     #[test]
     fn narrow16_plans() {

@@ -1,13 +1,26 @@
 //! NEON (Advanced SIMD) kernels of the area resize, for aarch64 (the [`Dispatch::Neon`] level).
 //! NEON is in every aarch64 CPU, so the entry point is a safe function; the inner loads are
 //! `unsafe` pointer reads whose bounds [`path`] checks once per call (their `# Safety`
-//! sections). They read the plans of [`ResizeScratch`] as they are (no planner of their own).
+//! sections). They read the plans of [`ResizeScratch`] as they are; the horizontal-first path
+//! lays out the scratch's column and row weights as its own tables ([`HPlan`], made on first
+//! use), reduced by the gcds of the sizes (no planner of the weights of its own).
 //!
+//! In order of preference:
 //! - Equal sizes: the rows are copied (every weight is 1).
 //! - Exact halving (`2 w x 2 h -> w x h`, any `w`): `vpaddlq_u8` adds the horizontal pairs of
 //!   one row into 16-bit lanes, `vpadalq_u8` adds those of the other, and `vrshrn_n_u16::<2>`
 //!   is `(a + b + c + d + 2) >> 2`, the rounding half up of [`super::resize_area`] (all four
 //!   weights are equal); 16 outputs per step.
+//! - Horizontal-first ([`HPlan`]: at most 5 taps an output, 16 outputs within 64 source
+//!   bytes, at most 6 source rows an output row, byte column weights after the gcd; the mild
+//!   ratios such as 320x240 or 640x480 to 200x150 and x0.37): each source row is reduced once,
+//!   16 outputs per block, by one `vqtbl1q_u8`..`vqtbl4q_u8` gather per tap from a window of
+//!   16 to 64 bytes and `vmull_u8`/`vmlal_u8` by that tap's byte weights (16-bit sums, or
+//!   32-bit by `vaddw_u16` when `sw / gcd(sw, dw) > 257`), into a ring of rows; each output
+//!   row then weights its source rows' sums (`vmlaq_n_u16`, or `vmlal_n_u16`/`vmlaq_n_u32`
+//!   into 32 bits) and divides by `d = sw * sh / (gcd(sw, dw) gcd(sh, dh))`: a shift when `d`
+//!   is a power of two, the 16-bit multiply-high and shift, an exact `f32` multiply, or the
+//!   multiply-shift.
 //! - Vertical-first with 16-bit sums (the `narrow` plan with `taps16`: reduced row weights of
 //!   at most 64 that sum to at most 128 an output row): per output row the source rows are
 //!   summed into 16-bit column sums, 64 columns per strip, by `vmlal_u8` with the byte weights
@@ -23,15 +36,14 @@
 //!   `src_w * src_h`).
 //!
 //! Everything else (sources of 2^23 pixels and more; sources narrower than 16 columns that
-//! need 32-bit column sums) runs the portable loops; the horizontal-first tables (`HFirst`)
-//! have no NEON kernel yet.
+//! need 32-bit column sums) runs the portable loops.
 //! Rows and blocks narrower than a step are copied into zero-padded blocks (the halving, the
 //! 16-bit column sums) or repeat their last output (the taps), so every pixel goes through the
 //! same arithmetic; a block that would pass the row's end is moved back to end at it.
 //!
 //! [`Dispatch::Neon`]: crate::simd::Dispatch::Neon
 
-use super::ResizeScratch;
+use super::{ResizeScratch, div_f32, div16, gcd, magic_divisor};
 use crate::frame::{GrayImage, GrayView};
 use std::arch::aarch64::*;
 
@@ -51,12 +63,25 @@ enum Path {
         narrow: bool,
         pad: usize,
     },
+    /// Horizontal-first ([`HPlan`]).
+    HFirst,
     None,
 }
 
 /// The path of `src_w x src_h -> dst_w x dst_h` with the scratch's tables (already made for
-/// these sizes by `ResizeScratch::prepare`).
-fn path(s: &ResizeScratch, (sw, sh, dw, dh): (usize, usize, usize, usize)) -> Path {
+/// these sizes by `ResizeScratch::prepare`, and the horizontal-first plan by [`HPlan::update`]):
+/// copies and halving, else horizontal-first where its plan applies, else [`vfirst_path`].
+fn path(s: &ResizeScratch, sizes: (usize, usize, usize, usize)) -> Path {
+    match vfirst_path(s, sizes) {
+        p @ (Path::Copy | Path::Halve) => p,
+        p if s.neon.applies(sizes) && (p == Path::None || s.neon.pays(sizes)) => Path::HFirst,
+        p => p,
+    }
+}
+
+/// The path of these sizes other than the horizontal-first one: copies, halving, the
+/// vertical-first plans, or none.
+fn vfirst_path(s: &ResizeScratch, (sw, sh, dw, dh): (usize, usize, usize, usize)) -> Path {
     if (sw, sh) == (dw, dh) {
         return Path::Copy;
     }
@@ -95,7 +120,20 @@ fn path(s: &ResizeScratch, (sw, sh, dw, dh): (usize, usize, usize, usize)) -> Pa
 /// caller then runs the portable loops).
 pub(super) fn resize(src: GrayView<'_>, dst: &mut GrayImage, scratch: &mut ResizeScratch) -> bool {
     let sizes = (src.width(), src.height(), dst.width(), dst.height());
-    match path(scratch, sizes) {
+    let mut plan = std::mem::take(&mut scratch.neon);
+    plan.update(scratch, sizes);
+    scratch.neon = plan;
+    resize_by(src, dst, scratch, path(scratch, sizes))
+}
+
+/// [`resize`] by the path `p`, which must be [`path`]'s or [`vfirst_path`]'s for these sizes.
+fn resize_by(src: GrayView<'_>, dst: &mut GrayImage, scratch: &mut ResizeScratch, p: Path) -> bool {
+    let sizes = (src.width(), src.height(), dst.width(), dst.height());
+    match p {
+        Path::HFirst => {
+            // SAFETY: `path` checked that the plan is made for these sizes.
+            unsafe { hfirst(src, dst, scratch) };
+        }
         Path::Copy => {
             for (y, out) in dst.rows_mut().enumerate() {
                 out.copy_from_slice(src.row(y));
@@ -142,6 +180,649 @@ pub(super) fn resize(src: GrayView<'_>, dst: &mut GrayImage, scratch: &mut Resiz
         Path::None => return false,
     }
     true
+}
+
+/// The NEON horizontal-first plan (the mild ratios; built from the scratch's column spans and
+/// weights, `x_first` and `x_weights`, and its row spans and weights): each source row is
+/// reduced to `dw` sums by blocks of 16 outputs, each block a window of 16 to 64 bytes of the
+/// row (`vqtbl1q_u8` .. `vqtbl4q_u8`) gathered once per tap (tap `t` of each of the 16
+/// outputs) and multiplied by that tap's byte weights (`vmull_u8`, `vmlal_u8`); the weights
+/// are the overlaps divided by `gcd(sw, dw)`, so a row sum is at most `255 * sx` with
+/// `sx = sw / gcd(sw, dw)`: 16-bit sums when `sx <= 257`, else (`wide`) the 16-bit products
+/// added into 32-bit sums (`vaddw_u16`). Each output row then adds up its source rows' sums
+/// with the row weights divided by `gcd(sh, dh)` and divides by `d = sx * sy`
+/// (`sy = sh / gcd(sh, dh)`; the rounding of the full divisor, as for the AVX2 `HFirst`), in
+/// 16 bits when `255 d + d / 2 < 2^16` (`div16`), else in 32 bits by an exact `f32` multiply
+/// (`div_f32`) or the multiply-shift (`magic_divisor`).
+#[derive(Debug, Clone, Default)]
+pub(super) struct HPlan {
+    /// The sizes the plan was made for (`made`), and whether it applies to them (`ok`).
+    sizes: (usize, usize, usize, usize),
+    made: bool,
+    ok: bool,
+    /// Taps per output (1 to 5) and 16-byte registers per window (1 to 4).
+    taps: usize,
+    regs: usize,
+    /// Per block of 16 outputs (`16 b .. 16 b + 16`): the window's first source column.
+    bases: Vec<u32>,
+    /// Per block, per tap `t`: 16 window indices (`0xFF`: none), then 16 byte weights, one
+    /// per output of the block (0 past `dw` and for missing taps).
+    tables: Vec<u8>,
+    /// `dw` rounded up to 16: the length of a row of sums in the ring.
+    stride: usize,
+    /// Row sums over 16 bits (`sx > 257`): the ring in 32 bits.
+    wide: bool,
+    /// Rows in the ring: the most source rows an output row reads (1 to 6).
+    rows: usize,
+    /// The reduced row weights, indexed as the scratch's `y_weights`.
+    y_weights: Vec<u16>,
+    /// The divisor `d`, `d / 2` and the division.
+    d: u64,
+    half: u32,
+    div: HDiv,
+}
+
+/// The division of an output's vertical sum in [`HPlan`].
+#[derive(Debug, Clone, Copy, Default)]
+enum HDiv {
+    /// 16-bit sums: `((n * m) >> 16) >> k`.
+    Div16(u16, u32),
+    /// 16-bit sums, `d == 2^k`: `n >> k`.
+    Shift(u32),
+    /// 32-bit sums: `trunc(n as f32 * inv)`.
+    F32(f32),
+    /// 32-bit sums: the multiply-shift `(m, k)` of [`Div`].
+    Magic((u64, u32)),
+    #[default]
+    None,
+}
+
+impl HPlan {
+    /// Whether the plan is made for `sizes` and applies to them.
+    fn applies(&self, sizes: (usize, usize, usize, usize)) -> bool {
+        self.made && self.ok && self.sizes == sizes
+    }
+
+    /// Whether the plan is expected to run fewer instructions than the vertical-first paths,
+    /// from their costs counted under qemu: per source row about 50 instructions and
+    /// `7 + 4 taps` per block of 16 outputs, per output row 50 and `8 + 4` per source row per
+    /// block; against per output row 100, 4 per source row per 16 source columns and 71 per
+    /// 8 outputs. Biased to the horizontal-first path (chosen unless the other is estimated
+    /// 20 % cheaper): the vertical-first path wins where an output row reads many source rows
+    /// into few outputs (e.g. 16x600 -> 16x100: 28.6 K instructions against 55.7 K).
+    fn pays(&self, (sw, sh, dw, dh): (usize, usize, usize, usize)) -> bool {
+        // In u128: no product of these sizes overflows.
+        let [sw, sh, dw, dh] = [sw, sh, dw, dh].map(|n| n as u128);
+        let (blocks, rows, taps) = (dw.div_ceil(16), self.rows as u128, self.taps as u128);
+        let h = sh * (50 + blocks * (7 + 4 * taps)) + dh * (50 + blocks * (8 + 4 * rows));
+        let v = dh * (100 + rows * sw.div_ceil(16) * 4 + dw.div_ceil(8) * 71);
+        5 * v >= 4 * h
+    }
+
+    /// Makes the plan for `sizes` from the tables of `s` (`ResizeScratch::prepare` made them
+    /// for these sizes) unless it is made already.
+    fn update(&mut self, s: &ResizeScratch, sizes: (usize, usize, usize, usize)) {
+        if self.made && self.sizes == sizes {
+            return;
+        }
+        self.sizes = sizes;
+        self.made = true;
+        self.ok = self.make(s, sizes).is_some();
+    }
+
+    /// The tables, or `None` where the plan does not apply: more than 5 taps an output, a
+    /// block's taps over 64 bytes, a reduced column weight over 255, an output row
+    /// over 6 source rows or a reduced row weight over `u16`, no exact division, or tables of
+    /// other sizes in `s`.
+    fn make(
+        &mut self,
+        s: &ResizeScratch,
+        (sw, sh, dw, dh): (usize, usize, usize, usize),
+    ) -> Option<()> {
+        let (swu, shu, dwu, dhu) = (sw as u64, sh as u64, dw as u64, dh as u64);
+        let (gx, gy) = (gcd(swu, dwu), gcd(shu, dhu));
+        let (sx, sy) = (swu / gx, shu / gy);
+        let t = s.taps;
+        let fits = sw > 0
+            && dw > 0
+            && s.x_first.len() == dw
+            && s.x_weights.len() == dw * t
+            && s.y_span.len() == dh;
+        if !fits {
+            return None;
+        }
+        // Per output: its taps as (source column, reduced weight).
+        let mut taps: Vec<Vec<(usize, u8)>> = Vec::with_capacity(dw);
+        for (o, w) in s.x_weights.chunks_exact(t).enumerate() {
+            let mut v = Vec::new();
+            for (j, &w) in w.iter().enumerate() {
+                if w > 0 {
+                    let r = w as u64 / gx;
+                    if r > 255 || r * gx != w as u64 || s.x_first[o] + j >= sw {
+                        return None;
+                    }
+                    v.push((s.x_first[o] + j, r as u8));
+                }
+            }
+            taps.push(v);
+        }
+        let nt = taps.iter().map(Vec::len).max().unwrap_or(0);
+        if !(1..=5).contains(&nt) {
+            return None;
+        }
+        let blocks = dw.div_ceil(16);
+        // The window of each block: its first and last column.
+        let span = |b: usize| {
+            let outs = &taps[16 * b..(16 * b + 16).min(dw)];
+            let cols = outs.iter().flatten().map(|&(c, _)| c);
+            (cols.clone().min().unwrap_or(0), cols.max().unwrap_or(0))
+        };
+        let regs = (0..blocks)
+            .map(|b| {
+                let (a, z) = span(b);
+                (z - a).div_ceil(16).max(1).max((z - a + 1).div_ceil(16))
+            })
+            .max()
+            .unwrap_or(1);
+        if regs > 4 {
+            return None;
+        }
+        self.bases.clear();
+        self.tables.clear();
+        self.tables.resize(blocks * nt * 32, 0);
+        for b in 0..blocks {
+            let (first, _) = span(b);
+            // Moved back to fit the row (a row narrower than the window is read padded).
+            let at = first.min(sw.saturating_sub(16 * regs));
+            self.bases.push(at as u32);
+            let tab = &mut self.tables[b * nt * 32..(b + 1) * nt * 32];
+            for k in 0..nt {
+                tab[32 * k..32 * k + 16].fill(0xFF);
+            }
+            for (j, out) in taps[16 * b..(16 * b + 16).min(dw)].iter().enumerate() {
+                for (k, &(c, w)) in out.iter().enumerate() {
+                    tab[32 * k + j] = (c - at) as u8;
+                    tab[32 * k + 16 + j] = w;
+                }
+            }
+        }
+        // The rows.
+        self.rows = s.y_span.iter().map(|&(_, a, b)| b - a).max().unwrap_or(0);
+        let rows_ok = (1..=6).contains(&self.rows)
+            && s.y_span
+                .iter()
+                .all(|&(y0, a, b)| a <= b && b <= s.y_weights.len() && y0 + (b - a) <= sh)
+            && s.y_span.windows(2).all(|p| p[0].0 <= p[1].0);
+        if !rows_ok {
+            return None;
+        }
+        self.y_weights.clear();
+        for &w in &s.y_weights {
+            let r = w as u64 / gy;
+            if r > u16::MAX as u64 || r * gy != w as u64 {
+                return None;
+            }
+            self.y_weights.push(r as u16);
+        }
+        let d = sx * sy;
+        (self.d, self.half) = (d, (d / 2) as u32);
+        self.div = if let Some((m, k)) = div16(d) {
+            if d.is_power_of_two() {
+                HDiv::Shift(d.trailing_zeros())
+            } else {
+                HDiv::Div16(m, k)
+            }
+        } else if let Some(inv) = div_f32(d) {
+            HDiv::F32(inv)
+        } else {
+            HDiv::Magic(magic_divisor(d)?)
+        };
+        self.wide = sx > 257;
+        self.taps = nt;
+        self.regs = regs;
+        self.stride = 16 * blocks;
+        Some(())
+    }
+}
+
+/// A window of `R` 16-byte registers from `p` (the rest zero).
+///
+/// # Safety
+/// `16 R` bytes from `p` must be readable.
+#[inline]
+#[target_feature(enable = "neon")]
+unsafe fn window<const R: usize>(p: *const u8) -> uint8x16x4_t {
+    let z = vdupq_n_u8(0);
+    // SAFETY: `16 R` readable bytes (the caller's guarantee).
+    unsafe {
+        match R {
+            1 => uint8x16x4_t(vld1q_u8(p), z, z, z),
+            2 => {
+                let a = vld1q_u8_x2(p);
+                uint8x16x4_t(a.0, a.1, z, z)
+            }
+            3 => {
+                let a = vld1q_u8_x3(p);
+                uint8x16x4_t(a.0, a.1, a.2, z)
+            }
+            _ => vld1q_u8_x4(p),
+        }
+    }
+}
+
+/// The bytes of the window `w` (`R` registers) at the indices `i` (0 for an index past it).
+#[inline]
+#[target_feature(enable = "neon")]
+fn gather<const R: usize>(w: uint8x16x4_t, i: uint8x16_t) -> uint8x16_t {
+    match R {
+        1 => vqtbl1q_u8(w.0, i),
+        2 => vqtbl2q_u8(uint8x16x2_t(w.0, w.1), i),
+        3 => vqtbl3q_u8(uint8x16x3_t(w.0, w.1, w.2), i),
+        _ => vqtbl4q_u8(w, i),
+    }
+}
+
+/// One source row reduced horizontally into `out` (`stride` sums) by the plan's blocks: the
+/// window, then per tap one gather and one widening multiply-add of each half (16-bit sums).
+///
+/// # Safety
+/// `plan` must be made (with `regs == R`, `taps == T`, not `wide`) for a source of
+/// `row.len()` columns, `out.len() == plan.stride`.
+#[inline]
+#[target_feature(enable = "neon")]
+unsafe fn hrow<const R: usize, const T: usize>(row: &[u8], out: &mut [u16], plan: &HPlan) {
+    debug_assert!(out.len() == plan.stride && plan.tables.len() == plan.bases.len() * 32 * T);
+    // A row narrower than the window is read from a zero-padded copy.
+    let mut pad = [0u8; 64];
+    let row = padded::<R>(row, &mut pad);
+    let (mut tab, mut o) = (plan.tables.as_ptr(), out.as_mut_ptr());
+    for &at in &plan.bases {
+        // SAFETY: the window `at .. at + 16 R` is inside the row (`make` moved it back), the
+        // block's `2 T` vectors inside the tables and its 16 sums inside `out`.
+        unsafe {
+            let w = window::<R>(row.add(at as usize));
+            let g = gather::<R>(w, vld1q_u8(tab));
+            let wt = vld1q_u8(tab.add(16));
+            let mut lo = vmull_u8(vget_low_u8(g), vget_low_u8(wt));
+            let mut hi = vmull_high_u8(g, wt);
+            for t in 1..T {
+                let g = gather::<R>(w, vld1q_u8(tab.add(32 * t)));
+                let wt = vld1q_u8(tab.add(32 * t + 16));
+                lo = vmlal_u8(lo, vget_low_u8(g), vget_low_u8(wt));
+                hi = vmlal_high_u8(hi, g, wt);
+            }
+            vst1q_u16(o, lo);
+            vst1q_u16(o.add(8), hi);
+            tab = tab.add(32 * T);
+            o = o.add(16);
+        }
+    }
+}
+
+/// [`hrow`] with 32-bit sums (`wide`: `sx > 257`): each tap's 16-bit products added into
+/// 32-bit lanes (`vaddw_u16`).
+///
+/// # Safety
+/// As for [`hrow`], with `wide`.
+#[inline]
+#[target_feature(enable = "neon")]
+unsafe fn hrow32<const R: usize, const T: usize>(row: &[u8], out: &mut [u32], plan: &HPlan) {
+    debug_assert!(out.len() == plan.stride && plan.tables.len() == plan.bases.len() * 32 * T);
+    let mut pad = [0u8; 64];
+    let row = padded::<R>(row, &mut pad);
+    let (mut tab, mut o) = (plan.tables.as_ptr(), out.as_mut_ptr());
+    for &at in &plan.bases {
+        // SAFETY: as in `hrow`.
+        unsafe {
+            let w = window::<R>(row.add(at as usize));
+            let mut a = [vdupq_n_u32(0); 4];
+            for t in 0..T {
+                let g = gather::<R>(w, vld1q_u8(tab.add(32 * t)));
+                let wt = vld1q_u8(tab.add(32 * t + 16));
+                let lo = vmull_u8(vget_low_u8(g), vget_low_u8(wt));
+                let hi = vmull_high_u8(g, wt);
+                a[0] = vaddw_u16(a[0], vget_low_u16(lo));
+                a[1] = vaddw_high_u16(a[1], lo);
+                a[2] = vaddw_u16(a[2], vget_low_u16(hi));
+                a[3] = vaddw_high_u16(a[3], hi);
+            }
+            for (i, a) in a.iter().enumerate() {
+                vst1q_u32(o.add(4 * i), *a);
+            }
+            tab = tab.add(32 * T);
+            o = o.add(16);
+        }
+    }
+}
+
+/// The row's pointer, or (a row narrower than `16 R` bytes) `pad`'s with the row copied in.
+#[inline]
+fn padded<const R: usize>(row: &[u8], pad: &mut [u8; 64]) -> *const u8 {
+    if row.len() >= 16 * R {
+        row.as_ptr()
+    } else {
+        pad[..row.len()].copy_from_slice(row);
+        pad.as_ptr()
+    }
+}
+
+/// A row sum of the horizontal pass in the ring: `u16`, or `u32` (`wide`).
+trait RingSum: Copy + Default {
+    /// The 16 outputs `at ..` of an output row from its `N` source rows' sums `rows` (`16`
+    /// sums from `at` each) and reduced weights `w`, plus `half`, divided as the mode `M`
+    /// ([`VDiv::DIV16`] or [`VDiv::SHIFT`], only for `u16`; [`VDiv::F32`] or [`VDiv::MAGIC`]).
+    ///
+    /// # Safety
+    /// Each pointer of `rows` must have 16 readable sums from `at`; the sums and weights as
+    /// the plan guarantees for `div`.
+    unsafe fn block<const N: usize, const M: u8>(
+        rows: &[*const Self; N],
+        w: &[u16; N],
+        at: usize,
+        div: &VDiv,
+    ) -> uint8x16_t;
+}
+
+impl RingSum for u16 {
+    #[inline]
+    unsafe fn block<const N: usize, const M: u8>(
+        rows: &[*const u16; N],
+        w: &[u16; N],
+        at: usize,
+        div: &VDiv,
+    ) -> uint8x16_t {
+        // SAFETY: 16 sums from `at` (the caller's guarantee); NEON is in every aarch64 CPU.
+        unsafe {
+            if M == VDiv::DIV16 || M == VDiv::SHIFT {
+                let (mut a, mut b) = (div.half16, div.half16);
+                for (&r, &w) in rows.iter().zip(w) {
+                    let (h0, h1) = (vld1q_u16(r.add(at)), vld1q_u16(r.add(at + 8)));
+                    a = vmlaq_n_u16(a, h0, w);
+                    b = vmlaq_n_u16(b, h1, w);
+                }
+                // The high half of each 32-bit product, then the shift (only the shift for a
+                // power of two).
+                let q16 = |n: uint16x8_t| {
+                    if M == VDiv::SHIFT {
+                        return vshlq_u16(n, div.k16);
+                    }
+                    let lo = vmull_u16(vget_low_u16(n), vget_low_u16(div.m16));
+                    let hi = vmull_high_u16(n, div.m16);
+                    let h = vuzp2q_u16(vreinterpretq_u16_u32(lo), vreinterpretq_u16_u32(hi));
+                    vshlq_u16(h, div.k16)
+                };
+                vuzp1q_u8(vreinterpretq_u8_u16(q16(a)), vreinterpretq_u8_u16(q16(b)))
+            } else {
+                let mut acc = [div.init::<M>(); 4];
+                for (&r, &w) in rows.iter().zip(w) {
+                    let (h0, h1) = (vld1q_u16(r.add(at)), vld1q_u16(r.add(at + 8)));
+                    acc[0] = vmlal_n_u16(acc[0], vget_low_u16(h0), w);
+                    acc[1] = vmlal_high_n_u16(acc[1], h0, w);
+                    acc[2] = vmlal_n_u16(acc[2], vget_low_u16(h1), w);
+                    acc[3] = vmlal_high_n_u16(acc[3], h1, w);
+                }
+                div.quotients::<M>(acc)
+            }
+        }
+    }
+}
+
+impl RingSum for u32 {
+    #[inline]
+    unsafe fn block<const N: usize, const M: u8>(
+        rows: &[*const u32; N],
+        w: &[u16; N],
+        at: usize,
+        div: &VDiv,
+    ) -> uint8x16_t {
+        // SAFETY: 16 sums from `at` (the caller's guarantee); NEON is in every aarch64 CPU.
+        unsafe {
+            let mut acc = [div.init::<M>(); 4];
+            for (&r, &w) in rows.iter().zip(w) {
+                for (i, a) in acc.iter_mut().enumerate() {
+                    *a = vmlaq_n_u32(*a, vld1q_u32(r.add(at + 4 * i)), w as u32);
+                }
+            }
+            div.quotients::<M>(acc)
+        }
+    }
+}
+
+/// The division of [`RingSum::block`], as vectors: `d / 2` (`half16`, and `magic.half`), the
+/// 16-bit multiplier `m16` and shift `-k16` (or the shift alone, `d == 2^k16`), the `f32`
+/// reciprocal `inv`, the multiply-shift `magic`.
+struct VDiv {
+    half16: uint16x8_t,
+    m16: uint16x8_t,
+    k16: int16x8_t,
+    inv: float32x4_t,
+    magic: Div,
+}
+
+impl VDiv {
+    const DIV16: u8 = 0;
+    const F32: u8 = 1;
+    const MAGIC: u8 = 2;
+    const SHIFT: u8 = 3;
+
+    /// The 32-bit sums' start: `half` for the `f32` product (it truncates `n + half`), 0 for
+    /// the multiply-shift (which adds `half` itself).
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn init<const M: u8>(&self) -> uint32x4_t {
+        if M == VDiv::F32 {
+            self.magic.half
+        } else {
+            vdupq_n_u32(0)
+        }
+    }
+
+    /// The 16 quotients (bytes) of 16 32-bit sums.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn quotients<const M: u8>(&self, acc: [uint32x4_t; 4]) -> uint8x16_t {
+        let [q0, q1, q2, q3] = acc.map(|n| {
+            if M == VDiv::F32 {
+                vcvtq_u32_f32(vmulq_f32(vcvtq_f32_u32(n), self.inv))
+            } else {
+                self.magic.apply(n)
+            }
+        });
+        let a = vuzp1q_u16(vreinterpretq_u16_u32(q0), vreinterpretq_u16_u32(q1));
+        let b = vuzp1q_u16(vreinterpretq_u16_u32(q2), vreinterpretq_u16_u32(q3));
+        vuzp1q_u8(vreinterpretq_u8_u16(a), vreinterpretq_u8_u16(b))
+    }
+}
+
+/// An output row from its `N` source rows' sums (`stride` each): 16 outputs at a time, the
+/// last 16 moved back to end at the row's end (a row narrower than 16 through a block).
+///
+/// # Safety
+/// As for [`RingSum::block`], with `16` sums (and `out.len()` of them) from every pointer.
+#[target_feature(enable = "neon")]
+unsafe fn vrow<E: RingSum, const N: usize, const M: u8>(
+    rows: &[*const E],
+    w: &[u16],
+    out: &mut [u8],
+    div: &VDiv,
+) {
+    let rows: &[*const E; N] = rows.try_into().unwrap();
+    let w: &[u16; N] = w.try_into().unwrap();
+    let dw = out.len();
+    let mut q = [0u8; 16];
+    if dw < 16 {
+        // SAFETY: the caller's guarantee; 16 writable bytes.
+        unsafe { vst1q_u8(q.as_mut_ptr(), E::block::<N, M>(rows, w, 0, div)) };
+        out.copy_from_slice(&q[..dw]);
+        return;
+    }
+    let (full, dst) = (dw / 16, out.as_mut_ptr());
+    for b in 0..full {
+        // SAFETY: `16 b + 16 <= dw` sums from every pointer (the caller's guarantee) and
+        // bytes of `out`.
+        unsafe { vst1q_u8(dst.add(16 * b), E::block::<N, M>(rows, w, 16 * b, div)) };
+    }
+    if !dw.is_multiple_of(16) {
+        // SAFETY: as above, the last 16.
+        unsafe { vst1q_u8(dst.add(dw - 16), E::block::<N, M>(rows, w, dw - 16, div)) };
+    }
+}
+
+/// A horizontal kernel of [`HPlan`]: a source row into a ring row of sums.
+type HRow<E> = unsafe fn(&[u8], &mut [E], &HPlan);
+/// A vertical kernel of [`HPlan`]: an output row from its source rows' sums and weights.
+type VRow<E> = unsafe fn(&[*const E], &[u16], &mut [u8], &VDiv);
+
+/// The horizontal-first resize by `plan` (see [`HPlan`]): source rows reduced into a ring of
+/// `rows` rows of sums (`scratch.cols16`, or `cols32` when `wide`) as the output rows need
+/// them, then each output row from its rows of sums.
+///
+/// # Safety
+/// `scratch.neon` must be made for these sizes and apply ([`HPlan::applies`]).
+unsafe fn hfirst(src: GrayView<'_>, dst: &mut GrayImage, scratch: &mut ResizeScratch) {
+    let plan = &scratch.neon;
+    let sizes = (src.width(), src.height(), dst.width(), dst.height());
+    let y_span = &scratch.y_span;
+    // What the kernels read without checks: every window inside the row (or its padded copy),
+    // `2 taps` vectors a block, a ring row of `stride` sums.
+    let window_end = sizes.0.max(16 * plan.regs);
+    assert!(
+        plan.applies(sizes)
+            && y_span.len() == sizes.3
+            && plan.stride == 16 * plan.bases.len()
+            && plan.stride >= sizes.2
+            && plan.tables.len() == plan.bases.len() * 32 * plan.taps
+            && plan
+                .bases
+                .iter()
+                .all(|&b| b as usize + 16 * plan.regs <= window_end),
+        "the plan of these sizes"
+    );
+    let (mode, m16, k16, inv, magic) = match plan.div {
+        HDiv::Div16(m, k) => (VDiv::DIV16, m, k, 0.0, (0, 0)),
+        HDiv::Shift(k) => (VDiv::SHIFT, 0, k, 0.0, (0, 0)),
+        HDiv::F32(inv) => (VDiv::F32, 0, 0, inv, (0, 0)),
+        HDiv::Magic(magic) => (VDiv::MAGIC, 0, 0, 0.0, magic),
+        HDiv::None => unreachable!("`applies` means a division"),
+    };
+    // SAFETY: NEON is in every aarch64 CPU.
+    let div = unsafe {
+        VDiv {
+            half16: vdupq_n_u16(plan.half as u16),
+            m16: vdupq_n_u16(m16),
+            k16: vdupq_n_s16(-(k16 as i16)),
+            inv: vdupq_n_f32(inv),
+            magic: Div::new(plan.d, magic),
+        }
+    };
+    // The kernels of the plan's sizes: `(registers, taps)` and `vrows[n - 1]` for an output
+    // row of `n` source rows.
+    macro_rules! kernels {
+        ($h:ident, $e:ty) => {{
+            let h: HRow<$e> = kernels!(@h $h, plan,
+                1 1 1 2 1 3 1 4 1 5 2 1 2 2 2 3 2 4 2 5 3 1 3 2 3 3 3 4 3 5 4 1 4 2 4 3 4 4 4 5);
+            let v: [VRow<$e>; 6] = kernels!(@v $e, mode, 1 2 3 4 5 6);
+            (h, v)
+        }};
+        (@h $h:ident, $plan:ident, $($r:literal $t:literal)*) => {
+            match ($plan.regs, $plan.taps) {
+                $(($r, $t) => $h::<$r, $t>,)*
+                _ => unreachable!("`make` bounds the registers and taps"),
+            }
+        };
+        (@v $e:ty, $mode:ident, $($n:literal)*) => {
+            match $mode {
+                VDiv::DIV16 => [$(vrow::<$e, $n, { VDiv::DIV16 }>),*],
+                VDiv::SHIFT => [$(vrow::<$e, $n, { VDiv::SHIFT }>),*],
+                VDiv::F32 => [$(vrow::<$e, $n, { VDiv::F32 }>),*],
+                _ => [$(vrow::<$e, $n, { VDiv::MAGIC }>),*],
+            }
+        };
+    }
+    if plan.wide {
+        assert!(
+            mode == VDiv::F32 || mode == VDiv::MAGIC,
+            "32-bit row sums, 32-bit vertical sums"
+        );
+        let (h, v) = kernels!(hrow32, u32);
+        let mut ring = std::mem::take(&mut scratch.cols32);
+        // SAFETY: the kernels of this plan (the caller's guarantee).
+        unsafe {
+            hfirst_rows(
+                src,
+                dst,
+                &scratch.neon,
+                &scratch.y_span,
+                &mut ring,
+                h,
+                &v,
+                &div,
+            )
+        };
+        scratch.cols32 = ring;
+    } else {
+        let (h, v) = kernels!(hrow, u16);
+        let mut ring = std::mem::take(&mut scratch.cols16);
+        // SAFETY: as above.
+        unsafe {
+            hfirst_rows(
+                src,
+                dst,
+                &scratch.neon,
+                &scratch.y_span,
+                &mut ring,
+                h,
+                &v,
+                &div,
+            )
+        };
+        scratch.cols16 = ring;
+    }
+}
+
+/// The rows of [`hfirst`] by the kernels `hrow` (a source row into the ring) and `vrows`.
+///
+/// # Safety
+/// As for [`hfirst`], with the kernels of the plan's sizes.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "neon")]
+unsafe fn hfirst_rows<E: RingSum>(
+    src: GrayView<'_>,
+    dst: &mut GrayImage,
+    plan: &HPlan,
+    y_span: &[(usize, usize, usize)],
+    ring: &mut Vec<E>,
+    hrow: HRow<E>,
+    vrows: &[VRow<E>; 6],
+    div: &VDiv,
+) {
+    let (stride, rows) = (plan.stride, plan.rows);
+    ring.clear();
+    ring.resize(stride * rows, E::default());
+    let mut next = 0;
+    for (out, &(y0, wa, wb)) in dst.rows_mut().zip(y_span) {
+        let n = wb - wa;
+        while next < y0 + n {
+            let slot = next % rows;
+            // SAFETY: the plan is made for a source of this width (the caller's guarantee).
+            unsafe {
+                hrow(
+                    src.row(next),
+                    &mut ring[slot * stride..(slot + 1) * stride],
+                    plan,
+                )
+            };
+            next += 1;
+        }
+        let mut ptrs = [ring.as_ptr(); 6];
+        for (k, p) in ptrs.iter_mut().enumerate().take(n) {
+            *p = ring[((y0 + k) % rows) * stride..].as_ptr();
+        }
+        let (ptrs, w) = (&ptrs[..n], &plan.y_weights[wa..wb]);
+        // SAFETY: every pointer is a ring row of `stride >= max(16, dw)` sums; the plan bounds
+        // the sums for its division.
+        unsafe { vrows[n - 1](ptrs, w, out, div) };
+    }
 }
 
 /// The exact halving: output `(x, y)` is `(a + b + c + d + 2) >> 2` of source pixels
@@ -587,7 +1268,20 @@ mod tests {
         (data, stride)
     }
 
-    /// The NEON resize of every frame kind equals the scalar level, through the path `want`.
+    /// A scratch at the Neon level with the tables (and the horizontal-first plan) of these
+    /// sizes.
+    fn prepared(sw: usize, sh: usize, dw: usize, dh: usize) -> ResizeScratch {
+        let mut s = ResizeScratch::with_dispatch(Dispatch::Neon).unwrap();
+        s.prepare(sw, sh, dw, dh);
+        let mut plan = std::mem::take(&mut s.neon);
+        plan.update(&s, (sw, sh, dw, dh));
+        s.neon = plan;
+        s
+    }
+
+    /// The NEON resize of every frame kind equals the scalar level, through the path `want`
+    /// forced (the horizontal-first one where its plan applies, or the one [`vfirst_path`]
+    /// gives), and so does `resize_area_with` at the Neon level (through [`path`]'s).
     fn agrees(sw: usize, sh: usize, dw: usize, dh: usize, want: Path) {
         for (i, fill) in [None, Some(255), Some(0), None].into_iter().enumerate() {
             let pad = [0, 5, 17, 2][i];
@@ -597,12 +1291,20 @@ mod tests {
             let mut want_img = GrayImage::new(dw, dh).unwrap();
             let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
             crate::convert::resize_area_with(view, &mut want_img, &mut scalar).unwrap();
-            let mut s = ResizeScratch::with_dispatch(Dispatch::Neon).unwrap();
-            s.prepare(sw, sh, dw, dh);
+            let mut s = prepared(sw, sh, dw, dh);
             let at = format!("{sw}x{sh} -> {dw}x{dh}, fill {fill:?}, pad {pad}");
-            assert_eq!(path(&s, (sw, sh, dw, dh)), want, "{at}");
+            let sizes = (sw, sh, dw, dh);
+            if want == Path::HFirst {
+                assert!(s.neon.applies(sizes), "{at}");
+            } else {
+                assert_eq!(vfirst_path(&s, sizes), want, "{at}");
+            }
             let mut got = GrayImage::filled(dw, dh, 0xA5).unwrap();
-            assert_eq!(resize(view, &mut got, &mut s), want != Path::None, "{at}");
+            assert_eq!(
+                resize_by(view, &mut got, &mut s, want),
+                want != Path::None,
+                "{at}"
+            );
             if want != Path::None {
                 assert_eq!(got, want_img, "{at}");
             }
@@ -610,6 +1312,129 @@ mod tests {
             let mut got = GrayImage::filled(dw, dh, 0xA5).unwrap();
             crate::convert::resize_area_with(view, &mut got, &mut s).unwrap();
             assert_eq!(got, want_img, "{at} (resize_area_with)");
+        }
+    }
+
+    /// The horizontal-first plan's kernel variant (window registers, taps, division, rows),
+    /// when the plan applies (other than copies and halving).
+    fn variant(
+        sw: usize,
+        sh: usize,
+        dw: usize,
+        dh: usize,
+    ) -> Option<(usize, usize, &'static str, usize)> {
+        let s = prepared(sw, sh, dw, dh);
+        let p = &s.neon;
+        let div = match p.div {
+            HDiv::Div16(..) => "16",
+            HDiv::Shift(_) => "shift",
+            HDiv::F32(_) => "f32",
+            HDiv::Magic(_) => "magic",
+            HDiv::None => "none",
+        };
+        let other = matches!(vfirst_path(&s, (sw, sh, dw, dh)), Path::Copy | Path::Halve);
+        (p.applies((sw, sh, dw, dh)) && !other).then_some((p.regs, p.taps, div, p.rows))
+    }
+
+    /// The horizontal-first path at every window size (1 to 4 registers), tap count (1 to 5)
+    /// and division (16-bit, `f32`, multiply-shift), over output widths around the 16-output
+    /// block (1-pixel outputs, widths not a multiple of 16), sources narrower than the window
+    /// (read padded), 1 to 6 source rows an output row, and the bench's sizes.
+    #[test]
+    fn hfirst_edges() {
+        let mut seen = std::collections::BTreeSet::new();
+        for sw in [1, 2, 5, 16, 17, 30, 33, 47, 64, 100, 161] {
+            for dw in [1, 2, 7, 15, 16, 17, 31, 33, 40, 100] {
+                for (sh, dh) in [(1, 1), (3, 2), (9, 4), (20, 6), (9, 2), (7, 13), (11, 2)] {
+                    if let Some(v) = variant(sw, sh, dw, dh) {
+                        agrees(sw, sh, dw, dh, Path::HFirst);
+                        seen.insert(v);
+                    }
+                }
+            }
+        }
+        for r in 1..=4 {
+            assert!(seen.iter().any(|v| v.0 == r), "{r} registers: {seen:?}");
+        }
+        for t in 1..=5 {
+            assert!(seen.iter().any(|v| v.1 == t), "{t} taps: {seen:?}");
+        }
+        for n in 1..=6 {
+            assert!(seen.iter().any(|v| v.3 == n), "{n} rows: {seen:?}");
+        }
+        for div in ["16", "shift", "f32"] {
+            assert!(seen.iter().any(|v| v.2 == div), "{div}: {seen:?}");
+        }
+        // The bench's sizes: 16-bit sums (d = 64, 256: a shift) at 320x240 and 640x480 to
+        // 200x150, f32 at x0.37.
+        let cases = [
+            ((320, 240, 200, 150), (2, 3, "shift")),
+            ((640, 480, 200, 150), (4, 4, "shift")),
+            ((320, 240, 118, 89), (3, 4, "f32")),
+        ];
+        for ((sw, sh, dw, dh), v) in cases {
+            let got = variant(sw, sh, dw, dh).map(|v| (v.0, v.1, v.2));
+            assert_eq!(got, Some(v), "{sw}x{sh} -> {dw}x{dh}");
+            agrees(sw, sh, dw, dh, Path::HFirst);
+        }
+        // The multiply-shift (d = 257 * 257: the f32 product is inexact), 5 and 6 rows, a
+        // divisor over 16 bits with 32-bit sums.
+        for (sw, sh, dw, dh, div) in [
+            (257, 257, 100, 100, "magic"),
+            (257, 301, 100, 100, "magic"),
+            (60, 50, 17, 10, "f32"),
+            (97, 33, 40, 6, "f32"),
+        ] {
+            assert_eq!(variant(sw, sh, dw, dh).map(|v| v.2), Some(div), "{sw}x{sh}");
+            agrees(sw, sh, dw, dh, Path::HFirst);
+        }
+        // Not taken: over 5 taps or 64 bytes a block (x 4), over 6 rows.
+        assert_eq!(variant(640, 48, 150, 12), None);
+        assert_eq!(variant(64, 70, 32, 10), None);
+    }
+
+    /// The path [`resize`] takes: horizontal-first on the mild ratios, the vertical-first one
+    /// where an output row reads many source rows into few outputs, copies and halving first.
+    #[test]
+    fn paths_chosen() {
+        let chosen = |sw, sh, dw, dh| path(&prepared(sw, sh, dw, dh), (sw, sh, dw, dh));
+        for (sw, sh, dw, dh) in [
+            (320, 240, 200, 150),
+            (640, 480, 200, 150),
+            (320, 240, 118, 89),
+            (640, 480, 237, 178),
+            (200, 150, 74, 56),
+            (100, 600, 100, 100),
+            (64, 48, 40, 30),
+            (30, 20, 17, 19),
+        ] {
+            assert_eq!(
+                chosen(sw, sh, dw, dh),
+                Path::HFirst,
+                "{sw}x{sh} -> {dw}x{dh}"
+            );
+        }
+        assert_eq!(chosen(16, 600, 16, 100), Path::Narrow16 { taps: 4 });
+        assert_eq!(chosen(64, 48, 32, 24), Path::Halve);
+        assert_eq!(chosen(33, 9, 33, 9), Path::Copy);
+        assert_eq!(chosen(1280, 720, 200, 150), Path::Narrow16 { taps: 8 });
+    }
+
+    /// The horizontal-first path with 32-bit row sums (`sx > 257`): both 32-bit divisions,
+    /// widths not a multiple of 16, and the bench's x0.37 at 640x480.
+    #[test]
+    fn hfirst_wide_edges() {
+        for (sw, sh, dw, dh, div) in [
+            (263, 50, 100, 17, "f32"),
+            (300, 7, 101, 3, "f32"),
+            (800, 40, 233, 20, "f32"),
+            (263, 257, 100, 100, "magic"),
+            (640, 480, 237, 178, "magic"),
+        ] {
+            let at = format!("{sw}x{sh} -> {dw}x{dh}");
+            assert_eq!(variant(sw, sh, dw, dh).map(|v| v.2), Some(div), "{at}");
+            assert!(prepared(sw, sh, dw, dh).neon.wide, "{at}");
+            agrees(sw, sh, dw, dh, Path::HFirst);
         }
     }
 
