@@ -703,6 +703,7 @@ mod x86 {
     //! (0 when the row is too narrow for one step); the scalar kernels do the rest. The
     //! temporal average's step ([`average_step`]) runs 32 pixels at a time in 16-bit lanes.
     use super::{DIV9_MAGIC, Denoise};
+    use crate::simd::ymm::avg_epu16;
     use std::arch::x86_64::*;
 
     /// Loads 32 bytes at `row[x..x + 32]`.
@@ -969,27 +970,6 @@ mod x86 {
                 average_step_with::<false>(acc, px, shift)
             }
         }
-    }
-
-    /// `_mm256_avg_epu16` as one `vpavgw`. The intrinsic is written as a widening add that
-    /// LLVM matches back to `vpavgw`; on averages loaded just before (in
-    /// [`average_step_with`]) it kept them widened instead: two zero-extensions, two adds, two
-    /// shifts, two blends, a pack and a permute per vector (rustc 1.95).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn avg_epu16(a: __m256i, b: __m256i) -> __m256i {
-        let r: __m256i;
-        // SAFETY: `vpavgw` on registers only (AVX2, enabled here); no memory, no flags.
-        unsafe {
-            std::arch::asm!(
-                "vpavgw {r}, {a}, {b}",
-                r = lateout(ymm_reg) r,
-                a = in(ymm_reg) a,
-                b = in(ymm_reg) b,
-                options(pure, nomem, nostack, preserves_flags),
-            );
-        }
-        r
     }
 
     /// [`average_step`] with `(a + k/2 - 1) >> shift` as `vpavgw(a, k/2 - 2) >> (shift - 1)`

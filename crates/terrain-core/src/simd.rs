@@ -502,6 +502,8 @@ fn invert(words: &mut [u64], width: usize) {
 
 #[cfg(target_arch = "aarch64")]
 mod neon;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod ymm;
 
 /// The portable implementations: plain loops (which LLVM may vectorise for the build's
 /// baseline target) and SWAR interval tests, 8 pixels per `u64`.

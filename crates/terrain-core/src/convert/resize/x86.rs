@@ -7,6 +7,7 @@
 
 use super::{DivPlan, HFirst, Ub, horizontal_scalar, vertical_scalar};
 use crate::frame::{GrayImage, GrayView};
+use crate::simd::ymm::{hadd_epi16, hadd_epi32, mulhi_epu16};
 use std::arch::x86_64::*;
 
 /// The tables of one resize, borrowed from the scratch (see `ResizeScratch`).
@@ -864,27 +865,6 @@ unsafe fn vertical16<const N: usize>(
     }
 }
 
-/// `_mm256_mulhi_epu16` as one `vpmulhuw`. The intrinsic is written as a widening multiply
-/// that LLVM matches back to `vpmulhuw`; on sums computed just before (as in [`vertical16`])
-/// it kept them widened instead: two zero-extensions, two multiplies, a pack and a permute per
-/// vector (rustc 1.95).
-#[inline]
-#[target_feature(enable = "avx2")]
-fn mulhi_epu16(a: __m256i, b: __m256i) -> __m256i {
-    let r: __m256i;
-    // SAFETY: `vpmulhuw` on registers only (AVX2, enabled here); no memory, no flags.
-    unsafe {
-        std::arch::asm!(
-            "vpmulhuw {r}, {a}, {b}",
-            r = lateout(ymm_reg) r,
-            a = in(ymm_reg) a,
-            b = in(ymm_reg) b,
-            options(pure, nomem, nostack, preserves_flags),
-        );
-    }
-    r
-}
-
 /// The division of [`vertical32`]: `floor(n / d)` of 8 sums `n`, by an `f32` multiply (exact
 /// as `div_f32` checked) or by the multiply-shift.
 #[derive(Clone, Copy)]
@@ -1182,25 +1162,6 @@ unsafe fn resize_hfirst_wide(
         rows!(1 2 3 4 5 6 7 8);
     }
     hf.ring32 = ring;
-}
-
-/// `_mm256_hadd_epi16` as one `vphaddw` (rustc 1.95 rewrote the intrinsic into seven shuffles,
-/// blends and adds).
-#[inline]
-#[target_feature(enable = "avx2")]
-fn hadd_epi16(a: __m256i, b: __m256i) -> __m256i {
-    let r: __m256i;
-    // SAFETY: `vphaddw` on registers only (AVX2, enabled here); no memory, no flags.
-    unsafe {
-        std::arch::asm!(
-            "vphaddw {r}, {a}, {b}",
-            r = lateout(ymm_reg) r,
-            a = in(ymm_reg) a,
-            b = in(ymm_reg) b,
-            options(pure, nomem, nostack, preserves_flags),
-        );
-    }
-    r
 }
 
 /// The division of [`fused_rows`]: `half`, the `mulhi` multiplier and the shift.
@@ -1602,25 +1563,6 @@ unsafe fn narrow_row<const T: usize>(
         unsafe { _mm_storeu_si128(out.add(at).cast(), b) };
         o += 16;
     }
-}
-
-/// `_mm256_hadd_epi32` as one `vphaddd` (rustc 1.95 rewrote the intrinsic into two `vshufps`
-/// and an add).
-#[inline]
-#[target_feature(enable = "avx2")]
-fn hadd_epi32(a: __m256i, b: __m256i) -> __m256i {
-    let r: __m256i;
-    // SAFETY: `vphaddd` on registers only (AVX2, enabled here); no memory, no flags.
-    unsafe {
-        std::arch::asm!(
-            "vphaddd {r}, {a}, {b}",
-            r = lateout(ymm_reg) r,
-            a = in(ymm_reg) a,
-            b = in(ymm_reg) b,
-            options(pure, nomem, nostack, preserves_flags),
-        );
-    }
-    r
 }
 
 /// The vertical-first resize with 16-bit column sums (the `narrow` plan with `taps16`) for
