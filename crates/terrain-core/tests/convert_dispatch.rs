@@ -459,6 +459,62 @@ fn large_ratio_kernels_agree() {
     }
 }
 
+/// The ring of the horizontal-first path (`resize_hfirst` and `resize_hfirst_wide` in
+/// `convert/resize/x86.rs`), whose ring slots and row-pair weights per output row are tables
+/// made once per size (`row_offs`, `pair_words`): each vertical mode (16-bit sums, 32-bit sums
+/// with the `f32` or multiply-shift division, 32-bit row sums with either) times 1 to 5 source
+/// rows per output row (1 to 3 pairs, an odd last row paired with itself, rings of 1 to 5 rows
+/// that wrap at every count), one output row, then every size in turn through one scratch per
+/// level, so each size's tables replace the last one's.
+#[test]
+fn ring_row_tables_agree() {
+    let columns = [
+        (180, 50),  // 18 : 5, 5 taps: the pmaddwd kernel, 16-bit sums when d is small
+        (200, 74),  // 100 : 37, four outputs a lane, 32-bit sums (f32 at 150 : 56)
+        (257, 100), // weights over 127: the pmaddwd kernel, multiply-shift division
+        (640, 237), // 32-bit row sums, multiply-shift
+        (600, 259), // 32-bit row sums, f32
+    ];
+    let rows = [
+        (20, 20), // 1 row
+        (30, 20), // 2 rows (1.5)
+        (50, 20), // 3 rows (2.5)
+        (59, 20), // 3 and 4 rows
+        (79, 20), // 4 and 5 rows
+        (80, 20), // 4 rows
+        (5, 2),   // 3 rows, 2 output rows
+        (4, 1),   // one output row of 4 rows
+        (150, 56),
+        (240, 89),
+    ];
+    let cases: Vec<_> = columns
+        .iter()
+        .flat_map(|&(w, dw)| rows.iter().map(move |&(h, dh)| (w, h, dw, dh)))
+        .collect();
+    agree_on(&cases, 67);
+    let mut rng = reference::Prng(71);
+    let frames: Vec<Vec<u8>> = cases
+        .iter()
+        .map(|&(w, h, _, _)| (0..w * h).map(|_| rng.byte()).collect())
+        .collect();
+    let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).unwrap();
+    for level in levels() {
+        let mut scratch = ResizeScratch::with_dispatch(level).unwrap();
+        for (&(w, h, dw, dh), data) in cases
+            .iter()
+            .zip(&frames)
+            .chain(cases.iter().zip(&frames).rev())
+        {
+            let view = GrayView::new(data, w, h, w).unwrap();
+            let mut want = GrayImage::new(dw, dh).unwrap();
+            resize_area_with(view, &mut want, &mut scalar).unwrap();
+            let mut dst = GrayImage::filled(dw, dh, 0x5A).unwrap();
+            resize_area_with(view, &mut dst, &mut scratch).unwrap();
+            assert_eq!(dst, want, "{w}x{h} -> {dw}x{dh} at {level}, scratch reused");
+        }
+    }
+}
+
 /// Exact halving (its own AVX2 kernel from 32 outputs on): widths around its 32-output blocks,
 /// one row, odd and even sizes, and 31 outputs (the other paths).
 #[test]

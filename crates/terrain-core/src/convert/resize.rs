@@ -144,6 +144,12 @@ struct HFirst {
     rows: usize,
     /// The ring of horizontal sums, `rows * dw`.
     ring: Vec<u16>,
+    /// Per output row: the ring offsets (`slot * dw`) of its source rows in order, the last
+    /// one repeated to fill the 8 (an odd last row is the second row of its own pair).
+    row_offs: Vec<[usize; 8]>,
+    /// Per output row: the `pmaddwd` words `w0 | w1 << 16` of its row pairs' reduced weights
+    /// (an odd last row paired with itself at weight 0), for the 32-bit vertical pass.
+    pair_words: Vec<[i32; 4]>,
     /// Row sums over 16 bits (`sx > 257`): the ring in 32 bits, no offset, 32-bit multiplies.
     wide: bool,
     ring32: Vec<u32>,
@@ -266,6 +272,23 @@ impl HFirst {
         self.rows = y_span.iter().map(|&(_, a, b)| b - a).max().unwrap_or(1);
         if self.rows > 8 {
             return;
+        }
+        // The ring slots and pair weights of every output row, made once here rather than per
+        // output row per call.
+        self.row_offs.clear();
+        self.pair_words.clear();
+        for &(y0, wa, wb) in y_span {
+            let mut offs = [0; 8];
+            for (k, off) in offs.iter_mut().enumerate() {
+                *off = ((y0 + k.min((wb - wa).saturating_sub(1))) % self.rows) * dw;
+            }
+            self.row_offs.push(offs);
+            let mut words = [0; 4];
+            for (word, w) in words.iter_mut().zip(self.y_weights[wa..wb].chunks(2)) {
+                let second = w.get(1).copied().unwrap_or(0);
+                *word = (w[0] as u16 as u32 | ((second as u16 as u32) << 16)) as i32;
+            }
+            self.pair_words.push(words);
         }
         // Row sums over 16 bits: kept in 32 bits (`ring32`), summed with 32-bit multiplies.
         self.wide = sx > 257;
@@ -892,6 +915,11 @@ mod tests {
         assert_eq!(plan(97, 50, 300, 170).0, "f32");
         assert_eq!(plan(257, 257, 100, 100).0, "magic");
         assert_eq!(plan(257, 301, 100, 100).0, "magic");
+        // 16-bit sums through the ring: over 4 taps, no byte-weight kernel, so not fused.
+        assert_eq!(plan(180, 80, 50, 20), ("16", 3, 4));
+        let mut s = ResizeScratch::default();
+        s.prepare(180, 80, 50, 20);
+        assert_eq!(s.hfirst.ub, Ub::None);
         // Not taken: windows over 16 bytes, more than 4 source rows per output row, a source
         // narrower than 16 or an output narrower than 32.
         assert_eq!(plan(1280, 720, 200, 150).0, "none");

@@ -1034,59 +1034,70 @@ pub(super) unsafe fn resize_hfirst(
         },
     };
     assert_eq!(hf.ub_weights.len(), hf.ub_masks.len());
-    let mut next = 0;
-    for (out, &(y0, wa, wb)) in dst.rows_mut().zip(y_span) {
+    // `prepare` made the offsets `slot * dw` with `slot < rows`, with the ring: each is a ring
+    // row of `dw` sums.
+    assert!(
+        hf.row_offs.len() == y_span.len() && hf.pair_words.len() == y_span.len(),
+        "the row tables were made for these sizes"
+    );
+    let (c, half) = (
+        _mm256_set1_epi32((32768 * hf.sy + hf.d / 2) as i32),
+        (hf.d / 2) as i16,
+    );
+    // The next source row to reduce and its ring offset (`next % rows * dw`, kept by adds).
+    let (mut next, mut slot) = (0, 0);
+    for (((out, &(y0, wa, wb)), offs), words) in dst
+        .rows_mut()
+        .zip(y_span)
+        .zip(&hf.row_offs)
+        .zip(&hf.pair_words)
+    {
         let wts = &hf.y_weights[wa..wb];
         while next < y0 + wts.len() {
-            let slot = next % rows;
             // SAFETY: the tables are this resize's (the caller's guarantee, checked above).
-            unsafe {
-                horizontal(
-                    src.row(next),
-                    &mut ring[slot * dw..(slot + 1) * dw],
-                    hf,
-                    offset,
-                )
-            };
+            unsafe { horizontal(src.row(next), &mut ring[slot..slot + dw], hf, offset) };
             next += 1;
+            slot += dw;
+            if slot == ring.len() {
+                slot = 0;
+            }
         }
-        let mut ptrs = [ring.as_ptr(); 8];
-        for (k, p) in ptrs.iter_mut().enumerate().take(wts.len()) {
-            *p = ring[((y0 + k) % rows) * dw..].as_ptr();
-        }
-        let ptrs = &ptrs[..wts.len()];
-        // SAFETY: every pointer is a ring row of `dw` sums; the sums fit the mode chosen by
-        // `prepare`.
+        let base = ring.as_ptr();
+        // SAFETY: every offset is a ring row of `dw` sums (`prepare`, see above); the sums fit
+        // the mode chosen by `prepare`.
         unsafe {
             if let Some((m, k)) = hf.div16 {
-                let half = (hf.d / 2) as i16;
+                let ptrs: [*const u16; 8] = std::array::from_fn(|i| base.add(offs[i]));
                 macro_rules! rows {
                     ($($n:literal)*) => {
-                        match ptrs.len() {
-                            $($n => vertical16::<$n>(ptrs.try_into().unwrap(), wts, out, half, m, k),)*
+                        match wts.len() {
+                            $($n => vertical16::<$n>(
+                                ptrs[..$n].try_into().unwrap(), wts, out, half, m, k,
+                            ),)*
                             _ => {}
                         }
                     };
                 }
                 rows!(1 2 3 4 5 6 7 8);
             } else {
-                let c = _mm256_set1_epi32((32768 * hf.sy + hf.d / 2) as i32);
-                let zero = _mm256_setzero_si256();
-                let mut pairs = [(ptrs[0], ptrs[0], zero); 4];
-                for (pair, (r, w)) in pairs.iter_mut().zip(ptrs.chunks(2).zip(wts.chunks(2))) {
-                    let (b, wb) = match (r, w) {
-                        ([_, rb], [_, wb]) => (*rb, *wb),
-                        _ => (r[0], 0),
+                macro_rules! pairs {
+                    ($($n:literal)*) => {
+                        match wts.len().div_ceil(2) {
+                            $($n => {
+                                let pairs: [_; $n] = std::array::from_fn(|p| {
+                                    (
+                                        base.add(offs[2 * p]),
+                                        base.add(offs[2 * p + 1]),
+                                        _mm256_set1_epi32(words[p]),
+                                    )
+                                });
+                                vertical32::<$n>(&pairs, out, c, div)
+                            })*
+                            _ => {}
+                        }
                     };
-                    let word = w[0] as u16 as u32 | ((wb as u16 as u32) << 16);
-                    *pair = (r[0], b, _mm256_set1_epi32(word as i32));
                 }
-                match ptrs.len().div_ceil(2) {
-                    1 => vertical32::<1>(pairs[..1].try_into().unwrap(), out, c, div),
-                    2 => vertical32::<2>(pairs[..2].try_into().unwrap(), out, c, div),
-                    3 => vertical32::<3>(pairs[..3].try_into().unwrap(), out, c, div),
-                    _ => vertical32::<4>(&pairs, out, c, div),
-                }
+                pairs!(1 2 3 4);
             }
         }
     }
@@ -1134,26 +1145,35 @@ unsafe fn resize_hfirst_wide(
         3 => hfirst_row32::<3>,
         _ => hfirst_row32::<4>,
     };
-    let mut next = 0;
-    for (out, &(y0, wa, wb)) in dst.rows_mut().zip(y_span) {
+    // `prepare` made the offsets `slot * dw` with `slot < rows`, with the ring: each is a ring
+    // row of `dw` sums.
+    assert_eq!(
+        hf.row_offs.len(),
+        y_span.len(),
+        "the row tables were made for these sizes"
+    );
+    // The next source row to reduce and its ring offset (`next % rows * dw`, kept by adds).
+    let (mut next, mut slot) = (0, 0);
+    for ((out, &(y0, wa, wb)), offs) in dst.rows_mut().zip(y_span).zip(&hf.row_offs) {
         let wts = &hf.y_weights[wa..wb];
         while next < y0 + wts.len() {
-            let slot = next % rows;
             // SAFETY: the tables are this resize's (the caller's guarantee, checked above).
-            unsafe { horizontal(src.row(next), &mut ring[slot * dw..(slot + 1) * dw], hf) };
+            unsafe { horizontal(src.row(next), &mut ring[slot..slot + dw], hf) };
             next += 1;
+            slot += dw;
+            if slot == ring.len() {
+                slot = 0;
+            }
         }
-        let mut ptrs = [ring.as_ptr(); 8];
-        for (k, p) in ptrs.iter_mut().enumerate().take(wts.len()) {
-            *p = ring[((y0 + k) % rows) * dw..].as_ptr();
-        }
-        let ptrs = &ptrs[..wts.len()];
+        let base = ring.as_ptr();
+        // SAFETY: every offset is a ring row of `dw` sums (`prepare`, see above).
+        let ptrs: [*const u32; 8] = std::array::from_fn(|i| unsafe { base.add(offs[i]) });
         macro_rules! rows {
             ($($n:literal)*) => {
-                match ptrs.len() {
+                match wts.len() {
                     // SAFETY: every pointer is a ring row of `dw` sums.
                     $($n => unsafe {
-                        vertical_wide::<$n>(ptrs.try_into().unwrap(), wts, out, half, div)
+                        vertical_wide::<$n>(ptrs[..$n].try_into().unwrap(), wts, out, half, div)
                     },)*
                     _ => {}
                 }
