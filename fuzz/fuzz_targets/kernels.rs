@@ -1,11 +1,12 @@
 //! Every vision kernel on its own, on arbitrary sizes, strides (too small ones included),
 //! contents and parameters (invalid ones included). What must hold: no panic; bad input is an
-//! `Err`; results are inside the frame and within their ranges.
+//! `Err`; results are inside the frame and within their ranges; the area resize gives the
+//! scalar level's bytes at every level.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use terrain_core::camera::CameraModel;
-use terrain_core::convert::{PixelFormat, resize_area, to_gray};
+use terrain_core::convert::{PixelFormat, ResizeScratch, resize_area, resize_area_with, to_gray};
 use terrain_core::denoise::{Denoise, denoise, noise_sigma};
 use terrain_core::frame::{GrayImage, GrayView, LabelImage};
 use terrain_core::ground::{GroundParams, GroundSignature, GroundWindow, ground_signature};
@@ -14,7 +15,13 @@ use terrain_core::landmarks::{LANDMARK, LandmarkParams, landmark_display, landma
 use terrain_core::regions::{
     Region, RegionParams, RegionScratch, connected_components, grow_regions, label_components_with,
 };
+use terrain_core::simd::Dispatch;
 use wheelleg_fuzz::{Bytes, Layout, MAX_SIDE, fill};
+
+thread_local! {
+    /// One resize scratch kept across inputs: its plans are made again at every new size.
+    static KEPT: std::cell::RefCell<ResizeScratch> = std::cell::RefCell::new(ResizeScratch::default());
+}
 
 fn check_regions(regions: &[Region], w: usize, h: usize, first_row: usize) {
     for r in regions {
@@ -103,6 +110,23 @@ fuzz_target!(|data: &[u8]| {
                 .fold((255u8, 0u8), |(lo, hi), &p| (lo.min(p), hi.max(p)));
             // An area average never leaves the source's range.
             assert!(dst.as_raw().iter().all(|&p| lo <= p && p <= hi));
+            // Every level gives the scalar level's bytes, through a fresh scratch and through
+            // one kept from the inputs before.
+            let mut want = dst.clone();
+            let mut scalar = ResizeScratch::with_dispatch(Dispatch::Scalar).expect("scalar runs");
+            resize_area_with(view, &mut want, &mut scalar).expect("as above");
+            assert_eq!(dst, want, "the default level against the scalar one");
+            for level in Dispatch::available() {
+                let mut got = dst.clone();
+                let mut fresh = ResizeScratch::with_dispatch(level).expect("available");
+                resize_area_with(view, &mut got, &mut fresh).expect("as above");
+                assert_eq!(got, want, "{level:?} against the scalar level");
+            }
+            KEPT.with(|kept| {
+                let mut got = dst.clone();
+                resize_area_with(view, &mut got, &mut kept.borrow_mut()).expect("as above");
+                assert_eq!(got, want, "a kept scratch against the scalar level");
+            });
         }
         3 => {
             let window = if b.bool() {
