@@ -207,9 +207,6 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    // A busy machine may keep an emulator thread from the CPU for a while: simulated time
-    // waits for its reply, so a longer deadline changes no result but keeps the trials going.
-    config.base.reply_deadline = std::time::Duration::from_secs(2);
     let output = match parse_args(&mut config) {
         Ok(o) => o,
         Err(e) => {

@@ -388,9 +388,6 @@ fn run(o: &Options) -> Result<bool, String> {
         changes: o.keep.1,
     };
     base.frame_loss = o.frame_loss;
-    // A busy machine may keep an emulator thread from the CPU for a while: simulated time
-    // waits for its reply, so a longer deadline costs nothing but keeps the run going.
-    base.reply_deadline = std::time::Duration::from_secs(2);
     println!(
         "long run: {} frames of {}x{} at {} fps on `{}` ({:.0} m), gait {}, frame loss {}, \
          keeping {} frames and {} changes; stream {}",

@@ -73,10 +73,13 @@ use terrain_core::pipeline::{Pipeline, PipelineParams};
 /// Baud rate the drivers open the emulators' ports at (a pseudo-terminal ignores it).
 pub const SIM_BAUD: u32 = 38400;
 
-/// Reply deadline of one request to an emulator. Longer than a real device needs (the RoboClaw
-/// answers within 50 ms): an emulator thread on a busy machine may wait for the CPU. A late
-/// reply costs real time only; simulated time stands still meanwhile.
-pub const SIM_REPLY_DEADLINE: Duration = Duration::from_millis(250);
+/// Reply deadline of one request to an emulator: 2 s, far longer than a real device needs (the
+/// RoboClaw answers within 50 ms; an emulator within a millisecond), because an emulator
+/// thread on a busy machine may wait for the CPU (a fresh-clone CI run, with the machine's two
+/// cores also building, once saw three 250 ms attempts in a row go unanswered). A late reply
+/// costs real time only (simulated time stands still meanwhile), so the deadline changes no
+/// result; it only ends a run whose emulator died (after three attempts, 6 s).
+pub const SIM_REPLY_DEADLINE: Duration = Duration::from_secs(2);
 
 /// The gait the rover walks with.
 #[derive(Debug, Clone, PartialEq)]
@@ -162,8 +165,7 @@ pub struct SimConfig {
     /// How much of the timeline is kept in memory (default [`Retention::All`]).
     pub retention: Retention,
     /// Reply deadline of each request to an emulator (default [`SIM_REPLY_DEADLINE`]). A late
-    /// reply costs real time only (simulated time waits for it); a longer deadline keeps a
-    /// long run going on a machine so busy that an emulator thread waits for the CPU.
+    /// reply costs real time only (simulated time waits for it).
     pub reply_deadline: Duration,
     /// Fraction of camera frames the camera loses, in `[0, 1)` (default 0): a lost frame is
     /// not judged and is counted as dropped ([`Counters::frames_dropped`]). Which frames are

@@ -15,7 +15,6 @@ use rover_sim::closed_loop::{ClosedLoop, SimConfig, SimGait};
 use rover_sim::course::{Course, ZoneKind};
 use rover_sim::metrics::Metrics;
 use rover_sim::render::Lighting;
-use std::time::Duration;
 use terrain_core::denoise::DenoiseParams;
 
 /// A four-leg trial of the experiment at 5 % light with `denoise`.
@@ -26,9 +25,6 @@ fn trial(course: Course, seed: u64, denoise: DenoiseParams) -> Metrics {
     c.seed = seed;
     c.duration_s = 180.0;
     c.vision.denoise = denoise;
-    // Simulated time waits for the emulators' replies: a longer deadline changes no result on
-    // a busy machine (as in the experiment example).
-    c.reply_deadline = Duration::from_secs(2);
     let run = ClosedLoop::new(c).unwrap().run().unwrap();
     println!("{denoise:?}: {:?}", run.metrics);
     run.metrics
